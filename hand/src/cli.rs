@@ -1,0 +1,72 @@
+//! Argument parsing and dispatch.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::failure::{usage, Failure};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hand",
+    version,
+    about = "Real-time finite-horizon SDRE control of robotic fingers"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check a configuration file and print what it describes.
+    Validate {
+        /// The TOML configuration.
+        config: PathBuf,
+    },
+    /// Simulate a finger: reference, controller and plant (default: the thesis' thumb tracking
+    /// sin t with the `preview` variant).
+    Sim(crate::sim_cmd::SimArgs),
+    /// Drive real servos (not built yet).
+    Run,
+    /// Latency benchmarks (not built yet).
+    Bench,
+    /// Figures of a run (not built yet).
+    Plot,
+    /// Live terminal front panel (not built yet).
+    Monitor,
+}
+
+/// Parse, run, report; returns the process exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(f) => {
+            eprintln!("hand: error: {f}");
+            f.code()
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Validate { config } => {
+            let cfg = shared::config::load(&config).map_err(usage)?;
+            println!("{}: valid", config.display());
+            println!("{}", crate::sim_cmd::describe(&cfg));
+            Ok(())
+        }
+        Command::Sim(args) => crate::sim_cmd::sim(args),
+        Command::Run | Command::Bench | Command::Plot | Command::Monitor => Err(usage(
+            anyhow::anyhow!("this command is not built yet (see the open issues)"),
+        )),
+    }
+}

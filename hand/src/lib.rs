@@ -1,0 +1,6 @@
+//! The `hand` operator CLI: validate, sim, run, bench, plot, monitor.
+
+pub mod cli;
+pub mod failure;
+pub mod sim_cmd;
+pub mod timestamp;

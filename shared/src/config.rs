@@ -1,0 +1,518 @@
+//! Run configuration: strict TOML (unknown keys are errors), validated before anything starts.
+//! Every key is documented in the README's "Configuration" section.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::model::{Finger, Link, ModelError};
+use crate::reference::{PerJoint, Reference, MAX_PREVIEW};
+use crate::sdre::{Variant, Weights};
+
+/// A configuration that cannot be used; the message names the file and key at fault.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error("cannot read configuration {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: {key}: {message}")]
+    Invalid {
+        path: PathBuf,
+        key: String,
+        message: String,
+    },
+}
+
+/// The TOML document as written.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    /// Run name (default: the file name without extension).
+    #[serde(default)]
+    pub name: Option<String>,
+    pub finger: FingerToml,
+    #[serde(default)]
+    pub controller: ControllerToml,
+    pub reference: ReferenceToml,
+    #[serde(default)]
+    pub run: RunToml,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    Thumb,
+    Index,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FingerToml {
+    /// `thumb` or `index`: the thesis' parameters (and default weights).
+    #[serde(default)]
+    pub preset: Option<Preset>,
+    /// Explicit links, proximal first (instead of a preset).
+    #[serde(default)]
+    pub links: Option<Vec<Link>>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerToml {
+    /// thesis | exact | preview | infinite | regulator (default preview).
+    #[serde(default)]
+    pub variant: Option<Variant>,
+    /// diag(Q), state order [q1, q̇1, q2, q̇2, …] (default: the thesis' for the preset).
+    #[serde(default)]
+    pub q: Option<Vec<f64>>,
+    /// diag(R) in SI torque units (N m)⁻² (default: the thesis' for the preset).
+    #[serde(default)]
+    pub r: Option<Vec<f64>>,
+    /// diag(F), terminal weight, state order (default: the thesis' F = I).
+    #[serde(default)]
+    pub f: Option<Vec<f64>>,
+    /// Points in the preview window (default 64, at most 128).
+    #[serde(default)]
+    pub preview_points: Option<usize>,
+    /// Spacing of the preview points in seconds (default 0.02).
+    #[serde(default)]
+    pub preview_spacing: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ReferenceToml {
+    /// z = c0 + c1 t + c2 t² + c3 t³ per joint; default the thesis' [0, 0, −0.048, 0.0058].
+    Cubic {
+        #[serde(default)]
+        coefficients: Option<[PerJoint; 4]>,
+    },
+    /// z = offset + amplitude sin(2π frequency_hz t + phase); defaults: the thesis' sin t.
+    Sine {
+        #[serde(default)]
+        amplitude: Option<PerJoint>,
+        #[serde(default)]
+        frequency_hz: Option<PerJoint>,
+        #[serde(default)]
+        phase: Option<PerJoint>,
+        #[serde(default)]
+        offset: Option<PerJoint>,
+    },
+    /// Constant pose (rad).
+    Hold { pose: PerJoint },
+    /// Minimum-jerk move from `from` to `to` (rad) starting at `start` (s) for `duration` (s).
+    MinJerk {
+        from: PerJoint,
+        to: PerJoint,
+        #[serde(default)]
+        start: f64,
+        duration: f64,
+    },
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunToml {
+    /// Control period in seconds (default 0.001).
+    #[serde(default)]
+    pub period: Option<f64>,
+    /// Run length tf in seconds (default 10).
+    #[serde(default)]
+    pub duration: Option<f64>,
+    /// RK4 sub-steps of the plant per period (default 1).
+    #[serde(default)]
+    pub plant_substeps: Option<u32>,
+    /// Initial joint angles (rad), default 0.
+    #[serde(default)]
+    pub initial_angles: Option<Vec<f64>>,
+    /// Initial joint rates (rad/s), default 0.
+    #[serde(default)]
+    pub initial_rates: Option<Vec<f64>>,
+}
+
+/// A validated configuration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub name: String,
+    pub finger: Finger,
+    /// Human-readable finger name (preset name or `custom`).
+    pub finger_name: String,
+    pub variant: Variant,
+    pub weights: Weights,
+    pub preview_points: usize,
+    pub preview_spacing: f64,
+    pub reference: Reference,
+    pub reference_name: String,
+    pub period: f64,
+    pub duration: f64,
+    pub plant_substeps: u32,
+    pub initial_angles: Vec<f64>,
+    pub initial_rates: Vec<f64>,
+    /// The document it came from (written next to every run).
+    pub source: ConfigFile,
+}
+
+impl Config {
+    /// Number of control periods: rows k = 0..=steps.
+    pub fn steps(&self) -> usize {
+        (self.duration / self.period).round() as usize
+    }
+    pub fn joints(&self) -> usize {
+        self.finger.joints()
+    }
+}
+
+/// Read, parse and validate a configuration file.
+pub fn load(path: &Path) -> Result<Config, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let default_name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    parse(&text, path, &default_name)
+}
+
+/// Parse and validate TOML text; `path` is only used in messages.
+pub fn parse(text: &str, path: &Path, default_name: &str) -> Result<Config, ConfigError> {
+    let file: ConfigFile = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string().trim_end().to_string(),
+    })?;
+    validate(file, path, default_name)
+}
+
+/// The built-in default: the thesis' thumb tracking sin t with the `preview` variant.
+pub fn builtin_default() -> Config {
+    let text = include_str!("../../configs/thumb-sine-preview.toml");
+    match parse(
+        text,
+        Path::new("<built-in thumb-sine-preview>"),
+        "thumb-sine-preview",
+    ) {
+        Ok(c) => c,
+        // The file is part of the crate and covered by a test.
+        Err(e) => panic!("built-in configuration is invalid: {e}"),
+    }
+}
+
+fn positive(path: &Path, key: &str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(
+            path,
+            key,
+            format!("must be a positive number, got {v}"),
+        ))
+    }
+}
+
+fn invalid(path: &Path, key: &str, message: String) -> ConfigError {
+    ConfigError::Invalid {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        message,
+    }
+}
+
+fn vector(
+    path: &Path,
+    key: &str,
+    v: Option<Vec<f64>>,
+    default: Vec<f64>,
+    len: usize,
+    what: &str,
+) -> Result<Vec<f64>, ConfigError> {
+    let v = v.unwrap_or(default);
+    if v.len() != len {
+        return Err(invalid(
+            path,
+            key,
+            format!("expected {len} entries ({what}), got {}", v.len()),
+        ));
+    }
+    if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+        return Err(invalid(
+            path,
+            key,
+            format!("entries must be finite, got {bad}"),
+        ));
+    }
+    Ok(v)
+}
+
+fn per_joint(path: &Path, key: &str, v: &PerJoint, joints: usize) -> Result<(), ConfigError> {
+    if !v.len_ok(joints) {
+        return Err(invalid(
+            path,
+            key,
+            format!("give one number for all joints or a list of {joints}"),
+        ));
+    }
+    if !v.all_finite() {
+        return Err(invalid(path, key, "entries must be finite".into()));
+    }
+    Ok(())
+}
+
+fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config, ConfigError> {
+    let (finger, finger_name, preset) = match (&file.finger.preset, &file.finger.links) {
+        (Some(_), Some(_)) => {
+            return Err(invalid(
+                path,
+                "finger",
+                "give either `preset` or `links`, not both".into(),
+            ))
+        }
+        (None, None) => {
+            return Err(invalid(
+                path,
+                "finger",
+                "give `preset = \"thumb\"` or `\"index\"`, or a list of `[[finger.links]]`".into(),
+            ))
+        }
+        (Some(Preset::Thumb), None) => (Finger::thumb(), "thumb".to_string(), Some(Preset::Thumb)),
+        (Some(Preset::Index), None) => (Finger::index(), "index".to_string(), Some(Preset::Index)),
+        (None, Some(links)) => {
+            let f = Finger::new(links.clone()).map_err(|e| {
+                let key = match &e {
+                    ModelError::JointCount(_) => "finger.links".to_string(),
+                    ModelError::NotPositive { link, what, .. } => {
+                        format!("finger.links[{link}].{what}")
+                    }
+                    ModelError::ComOutside { link, .. } => format!("finger.links[{link}].com"),
+                    ModelError::Friction { link, .. } => format!("finger.links[{link}].friction"),
+                    ModelError::Limits { link, .. } => {
+                        format!("finger.links[{link}].min_angle/max_angle")
+                    }
+                };
+                invalid(path, &key, e.to_string())
+            })?;
+            (f, "custom".to_string(), None)
+        }
+    };
+    let n = finger.joints();
+    let defaults = match preset {
+        Some(Preset::Thumb) => Some(Weights::thesis_thumb()),
+        Some(Preset::Index) => Some(Weights::thesis_index()),
+        None => None,
+    };
+    let c = &file.controller;
+    let need = |key: &str| {
+        invalid(
+            path,
+            key,
+            "required for custom links (the thesis' weights only apply to the presets)".into(),
+        )
+    };
+    let q_default = match &defaults {
+        Some(w) => w.q.clone(),
+        None if c.q.is_none() => return Err(need("controller.q")),
+        None => vec![],
+    };
+    let r_default = match &defaults {
+        Some(w) => w.r.clone(),
+        None if c.r.is_none() => return Err(need("controller.r")),
+        None => vec![],
+    };
+    let q = vector(
+        path,
+        "controller.q",
+        c.q.clone(),
+        q_default,
+        2 * n,
+        "two per joint: angle, rate",
+    )?;
+    let r = vector(
+        path,
+        "controller.r",
+        c.r.clone(),
+        r_default,
+        n,
+        "one per joint",
+    )?;
+    let f = vector(
+        path,
+        "controller.f",
+        c.f.clone(),
+        vec![1.0; 2 * n],
+        2 * n,
+        "two per joint: angle, rate",
+    )?;
+    if q.iter().any(|v| *v < 0.0) {
+        return Err(invalid(path, "controller.q", "weights must be ≥ 0".into()));
+    }
+    if q.iter().all(|v| *v == 0.0) {
+        return Err(invalid(
+            path,
+            "controller.q",
+            "at least one weight must be positive".into(),
+        ));
+    }
+    if r.iter().any(|v| *v <= 0.0) {
+        return Err(invalid(path, "controller.r", "weights must be > 0".into()));
+    }
+    if f.iter().any(|v| *v < 0.0) {
+        return Err(invalid(path, "controller.f", "weights must be ≥ 0".into()));
+    }
+    let preview_points = c.preview_points.unwrap_or(64);
+    if !(2..=MAX_PREVIEW).contains(&preview_points) {
+        return Err(invalid(
+            path,
+            "controller.preview_points",
+            format!("must be 2 to {MAX_PREVIEW}, got {preview_points}"),
+        ));
+    }
+    let preview_spacing = positive(
+        path,
+        "controller.preview_spacing",
+        c.preview_spacing.unwrap_or(0.02),
+    )?;
+
+    let (reference, reference_name) = match &file.reference {
+        ReferenceToml::Cubic { coefficients } => {
+            let coeff = coefficients
+                .clone()
+                .unwrap_or_else(|| match Reference::thesis_cubic() {
+                    Reference::Cubic { c } => c,
+                    _ => unreachable!(),
+                });
+            for (i, v) in coeff.iter().enumerate() {
+                per_joint(path, &format!("reference.coefficients[{i}]"), v, n)?;
+            }
+            (Reference::Cubic { c: coeff }, "cubic".to_string())
+        }
+        ReferenceToml::Sine {
+            amplitude,
+            frequency_hz,
+            phase,
+            offset,
+        } => {
+            let pick = |v: &Option<PerJoint>, d: f64| v.clone().unwrap_or(PerJoint::All(d));
+            let r = Reference::Sine {
+                amplitude: pick(amplitude, 1.0),
+                frequency_hz: pick(frequency_hz, 1.0 / std::f64::consts::TAU),
+                phase: pick(phase, 0.0),
+                offset: pick(offset, 0.0),
+            };
+            if let Reference::Sine {
+                amplitude,
+                frequency_hz,
+                phase,
+                offset,
+            } = &r
+            {
+                per_joint(path, "reference.amplitude", amplitude, n)?;
+                per_joint(path, "reference.frequency_hz", frequency_hz, n)?;
+                per_joint(path, "reference.phase", phase, n)?;
+                per_joint(path, "reference.offset", offset, n)?;
+            }
+            (r, "sine".to_string())
+        }
+        ReferenceToml::Hold { pose } => {
+            per_joint(path, "reference.pose", pose, n)?;
+            (Reference::Hold { pose: pose.clone() }, "hold".to_string())
+        }
+        ReferenceToml::MinJerk {
+            from,
+            to,
+            start,
+            duration,
+        } => {
+            per_joint(path, "reference.from", from, n)?;
+            per_joint(path, "reference.to", to, n)?;
+            if !start.is_finite() {
+                return Err(invalid(path, "reference.start", "must be finite".into()));
+            }
+            positive(path, "reference.duration", *duration)?;
+            (
+                Reference::MinJerk {
+                    from: from.clone(),
+                    to: to.clone(),
+                    start: *start,
+                    duration: *duration,
+                },
+                "min-jerk".to_string(),
+            )
+        }
+    };
+
+    let run = &file.run;
+    let period = positive(path, "run.period", run.period.unwrap_or(0.001))?;
+    let duration = positive(path, "run.duration", run.duration.unwrap_or(10.0))?;
+    if duration < period {
+        return Err(invalid(
+            path,
+            "run.duration",
+            format!("must be at least one period ({period} s)"),
+        ));
+    }
+    let steps = duration / period;
+    if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
+        return Err(invalid(
+            path,
+            "run.duration",
+            format!("must be a whole number of periods ({period} s), got {duration} s"),
+        ));
+    }
+    if steps > 1e9 {
+        return Err(invalid(
+            path,
+            "run.duration",
+            "more than 1e9 periods".into(),
+        ));
+    }
+    let plant_substeps = run.plant_substeps.unwrap_or(1);
+    if !(1..=1000).contains(&plant_substeps) {
+        return Err(invalid(
+            path,
+            "run.plant_substeps",
+            format!("must be 1 to 1000, got {plant_substeps}"),
+        ));
+    }
+    let initial_angles = vector(
+        path,
+        "run.initial_angles",
+        run.initial_angles.clone(),
+        vec![0.0; n],
+        n,
+        "one per joint",
+    )?;
+    let initial_rates = vector(
+        path,
+        "run.initial_rates",
+        run.initial_rates.clone(),
+        vec![0.0; n],
+        n,
+        "one per joint",
+    )?;
+    let variant = c.variant.unwrap_or(Variant::Preview);
+    Ok(Config {
+        name: file
+            .name
+            .clone()
+            .unwrap_or_else(|| default_name.to_string()),
+        finger,
+        finger_name,
+        variant,
+        weights: Weights { q, r, f },
+        preview_points,
+        preview_spacing,
+        reference,
+        reference_name,
+        period,
+        duration,
+        plant_substeps,
+        initial_angles,
+        initial_rates,
+        source: file,
+    })
+}

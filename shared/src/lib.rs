@@ -1,0 +1,12 @@
+//! Shared library of the hand controller: finger models, the SDRE mathematics, references,
+//! configuration and the in-process simulation.
+
+pub mod config;
+pub mod linalg;
+pub mod model;
+pub mod plant;
+pub mod record;
+pub mod reference;
+pub mod sdre;
+pub mod sim;
+pub mod summary;

@@ -1,0 +1,241 @@
+//! The preview integrals of the `preview` variant: the integrals a and b of
+//! [`super::horizon`] over the reference's preview window, exactly for a reference that is a
+//! cubic Hermite spline through the window's points (angles and rates, with their rates), and the
+//! tail beyond the window closed in form with the last point held.
+//!
+//! The window [t, t + (K−1)h] is cut into segments of length h. On a segment the reference is a
+//! cubic polynomial p(r) = Σ c_k (r/h)^k, so each segment's contribution is Σ M_k c_k with the
+//! moments M_k = ∫₀^ℓ e^{Acl u} (u/h)^k du. Both recursions only multiply by the decaying
+//! e^{Acl h}: a runs from the end of the window back to t, b from t forward to tf.
+
+use crate::linalg::{expm::norm1, lu::solve};
+use crate::reference::RefPoint;
+use nalgebra::{SMatrix, SVector};
+
+use super::horizon::Horizon;
+use super::SdreError;
+
+/// e^{X ℓ} and the moments M_k = ∫₀^ℓ e^{X u} (u/h)^k du, k = 0..3.
+#[derive(Debug, Clone, Copy)]
+pub struct Moments<const N: usize> {
+    pub e: SMatrix<f64, N, N>,
+    pub m: [SMatrix<f64, N, N>; 4],
+}
+
+const BINOMIAL: [[f64; 4]; 4] = [
+    [1.0, 0.0, 0.0, 0.0],
+    [1.0, 1.0, 0.0, 0.0],
+    [1.0, 2.0, 1.0, 0.0],
+    [1.0, 3.0, 3.0, 1.0],
+];
+
+/// Moments by a Taylor series on ℓ/2^s (‖X‖ ℓ/2^s ≤ 1/2) followed by s doublings
+/// J_k(2δ) = J_k(δ) + e^{Xδ} Σ_i C(k,i) δ^{k−i} J_i(δ).
+pub fn moments<const N: usize>(x: &SMatrix<f64, N, N>, len: f64, h: f64) -> Moments<N> {
+    let id = SMatrix::<f64, N, N>::identity();
+    let norm = norm1(x) * len;
+    let s = if norm > 0.5 {
+        (norm / 0.5).log2().ceil() as i32
+    } else {
+        0
+    };
+    let delta = len / 2f64.powi(s);
+    let xd = x * delta;
+    let mut term = id;
+    let mut e = id;
+    let mut j = [
+        id * delta,
+        id * (delta * delta / 2.0),
+        id * (delta.powi(3) / 3.0),
+        id * (delta.powi(4) / 4.0),
+    ];
+    for m in 1..40 {
+        term = term * xd * (1.0 / m as f64);
+        e += term;
+        let mut dk = delta;
+        for (k, jk) in j.iter_mut().enumerate() {
+            *jk += term * (dk / (m + k + 1) as f64);
+            dk *= delta;
+        }
+        if norm1(&term) < 1e-18 {
+            break;
+        }
+    }
+    let mut d = delta;
+    for _ in 0..s {
+        let mut next = j;
+        for (k, nk) in next.iter_mut().enumerate() {
+            let mut acc = SMatrix::<f64, N, N>::zeros();
+            for (i, ji) in j.iter().enumerate().take(k + 1) {
+                acc += ji * (BINOMIAL[k][i] * d.powi((k - i) as i32));
+            }
+            *nk += e * acc;
+        }
+        j = next;
+        e = e * e;
+        d *= 2.0;
+    }
+    let mut hk = 1.0;
+    for jk in j.iter_mut() {
+        *jk *= 1.0 / hk;
+        hk *= h;
+    }
+    Moments { e, m: j }
+}
+
+/// A reference point in state order: z = [q1, q̇1, q2, q̇2, …] and its rate ż.
+#[inline]
+pub fn state_point<const N: usize>(p: &RefPoint) -> (SVector<f64, N>, SVector<f64, N>) {
+    let mut z = SVector::<f64, N>::zeros();
+    let mut zd = SVector::<f64, N>::zeros();
+    for k in 0..N / 2 {
+        z[2 * k] = p.q[k];
+        z[2 * k + 1] = p.qd[k];
+        zd[2 * k] = p.qd[k];
+        zd[2 * k + 1] = p.qdd[k];
+    }
+    (z, zd)
+}
+
+/// Monomial coefficients (in r/h) of the cubic Hermite segment between two points.
+#[inline]
+fn hermite<const N: usize>(
+    z0: &SVector<f64, N>,
+    zd0: &SVector<f64, N>,
+    z1: &SVector<f64, N>,
+    zd1: &SVector<f64, N>,
+    h: f64,
+) -> [SVector<f64, N>; 4] {
+    let v0 = zd0 * h;
+    let v1 = zd1 * h;
+    [
+        *z0,
+        v0,
+        (z1 - z0) * 3.0 - v0 * 2.0 - v1,
+        (z0 - z1) * 2.0 + v0 + v1,
+    ]
+}
+
+/// Coefficients of p(ℓ − u) in u/h, for a segment of length ℓ = λ h.
+#[inline]
+fn reflect<const N: usize>(c: &[SVector<f64, N>; 4], lambda: f64) -> [SVector<f64, N>; 4] {
+    let l2 = lambda * lambda;
+    [
+        c[0] + c[1] * lambda + c[2] * l2 + c[3] * (l2 * lambda),
+        -(c[1] + c[2] * (2.0 * lambda) + c[3] * (3.0 * l2)),
+        c[2] + c[3] * (3.0 * lambda),
+        -c[3],
+    ]
+}
+
+/// Segment weights in balanced coordinates: HA_k = M_kᵀ diag(t∘q), HB_k = M_k diag(1/t) D diag(q).
+struct SegmentWeights<const N: usize> {
+    e: SMatrix<f64, N, N>,
+    ha: [SMatrix<f64, N, N>; 4],
+    hb: [SMatrix<f64, N, N>; 4],
+}
+
+impl<const N: usize> SegmentWeights<N> {
+    fn new(m: &Moments<N>, tq: &SVector<f64, N>, db: &SMatrix<f64, N, N>) -> Self {
+        let mut ha = [SMatrix::<f64, N, N>::zeros(); 4];
+        let mut hb = ha;
+        for k in 0..4 {
+            let mt = m.m[k].transpose();
+            ha[k] = SMatrix::from_fn(|i, j| mt[(i, j)] * tq[j]);
+            hb[k] = m.m[k] * db;
+        }
+        SegmentWeights { e: m.e, ha, hb }
+    }
+
+    #[inline]
+    fn a(&self, c: &[SVector<f64, N>; 4]) -> SVector<f64, N> {
+        self.ha[0] * c[0] + self.ha[1] * c[1] + self.ha[2] * c[2] + self.ha[3] * c[3]
+    }
+
+    #[inline]
+    fn b(&self, d: &[SVector<f64, N>; 4]) -> SVector<f64, N> {
+        self.hb[0] * d[0] + self.hb[1] * d[1] + self.hb[2] * d[2] + self.hb[3] * d[3]
+    }
+}
+
+/// The integrals a and b over [t, tf] for the preview window `points` (spacing `h`, first point
+/// at t), the reference held at the last point beyond the window. `q` is diag(Q).
+pub fn preview_integrals<const N: usize>(
+    hz: &Horizon<N>,
+    q: &SVector<f64, N>,
+    points: &[RefPoint],
+    h: f64,
+) -> Result<(SVector<f64, N>, SVector<f64, N>), SdreError> {
+    let zero = SVector::<f64, N>::zeros();
+    let tau = hz.tau;
+    if tau == 0.0 {
+        return Ok((zero, zero));
+    }
+    if points.len() < 2 || !(h.is_finite() && h > 0.0) {
+        return Err(SdreError::Preview);
+    }
+    let bal = &hz.bal;
+    let t = &bal.t;
+    let tq = t.component_mul(q);
+    let db = SMatrix::<f64, N, N>::from_fn(|i, j| hz.d[(i, j)] * q[j] / t[i]);
+    let last = points.len() - 1;
+    let window = last as f64 * h;
+    let end = tau.min(window);
+    let mut full = ((end / h) * (1.0 + 1e-12)).floor() as usize;
+    if full > last {
+        full = last;
+    }
+    let mut rho = end - full as f64 * h;
+    if full == last || rho <= 1e-12 * h {
+        rho = 0.0;
+    }
+    let wh = SegmentWeights::new(&moments(&bal.b, h, h), &tq, &db);
+    let wr = (rho > 0.0).then(|| SegmentWeights::new(&moments(&bal.b, rho, h), &tq, &db));
+    let coeffs = |j: usize| {
+        let (z0, zd0) = state_point::<N>(&points[j]);
+        let (z1, zd1) = state_point::<N>(&points[j + 1]);
+        hermite(&z0, &zd0, &z1, &zd1, h)
+    };
+    // Tail beyond the window, reference held at the last point.
+    let (zl, _) = state_point::<N>(&points[last]);
+    let tail = if tau > window {
+        let id = SMatrix::<f64, N, N>::identity();
+        let et = expm(&(bal.b * (tau - window)))
+            .map_err(|_| SdreError::NotFinite("matrix exponential"))?;
+        let it = solve(&bal.b, &(et - id)).map_err(|_| SdreError::Horizon)?;
+        Some((et, it))
+    } else {
+        None
+    };
+    // a: backward from the end of the integration range.
+    let mut a = match &tail {
+        Some((_, it)) => it.transpose() * tq.component_mul(&zl),
+        None => zero,
+    };
+    if let Some(w) = &wr {
+        a = w.e.transpose() * a + w.a(&coeffs(full));
+    }
+    for j in (0..full).rev() {
+        a = wh.e.transpose() * a + wh.a(&coeffs(j));
+    }
+    // b: forward from t.
+    let mut b = zero;
+    for j in 0..full {
+        b = wh.e * b + wh.b(&reflect(&coeffs(j), 1.0));
+    }
+    if let Some(w) = &wr {
+        b = w.e * b + w.b(&reflect(&coeffs(full), rho / h));
+    }
+    if let Some((et, it)) = &tail {
+        b = et * b + it * (db * zl);
+    }
+    let a = a.component_div(t);
+    let b = b.component_mul(t);
+    if a.iter().chain(b.iter()).all(|v| v.is_finite()) {
+        Ok((a, b))
+    } else {
+        Err(SdreError::NotFinite("preview integral"))
+    }
+}
+
+use crate::linalg::expm;

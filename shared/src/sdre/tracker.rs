@@ -1,0 +1,270 @@
+//! One controller step: SDC model at the current state, Riccati, Lyapunov, exponential, g, torque.
+
+use std::time::Instant;
+
+use nalgebra::{SMatrix, SVector};
+
+use super::horizon::Horizon;
+use super::preview::{preview_integrals, state_point};
+use super::{SdreError, Variant};
+use crate::linalg::{care, inverse, Spectrum};
+use crate::model::{Dynamics, Finger, MAX_JOINTS};
+use crate::reference::RefPoint;
+
+/// Cost weights in SI, diagonal, state order for Q and F (x = [q1, q̇1, q2, q̇2, …]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Weights {
+    pub q: Vec<f64>,
+    pub r: Vec<f64>,
+    pub f: Vec<f64>,
+}
+
+impl Weights {
+    /// The thesis' thumb weights (R converted to SI: × 1e14), F = I.
+    pub fn thesis_thumb() -> Self {
+        Weights {
+            q: vec![1e15, 1e10, 1e15, 1e10],
+            r: vec![1e18, 1e18],
+            f: vec![1.0; 4],
+        }
+    }
+    /// The thesis' index weights (R converted to SI), F = I.
+    pub fn thesis_index() -> Self {
+        Weights {
+            q: [0.7e8, 7.7e2].repeat(3),
+            r: vec![0.2e-2 * 1e14; 3],
+            f: vec![1.0; 6],
+        }
+    }
+}
+
+/// What one step takes.
+#[derive(Debug, Clone, Copy)]
+pub struct StepInput<'a> {
+    /// Time t (s).
+    pub t: f64,
+    /// Joint angles (rad) and rates (rad/s); the first `joints` entries are used.
+    pub q: &'a [f64],
+    pub qd: &'a [f64],
+    /// Reference at t and at tf.
+    pub z: &'a RefPoint,
+    pub z_final: &'a RefPoint,
+    /// Preview window: points at t, t + spacing, … (the `preview` variant only).
+    pub preview: &'a [RefPoint],
+    pub spacing: f64,
+}
+
+/// Per-step diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Diagnostics {
+    /// Largest real part of the eigenvalues of A − E Pss (1/s).
+    pub abscissa: f64,
+    /// Relative residual of the algebraic Riccati equation.
+    pub residual: f64,
+    /// Wall time of the step (ns).
+    pub solve_ns: u64,
+    /// Newton–Kleinman iterations; `cold_start` when the sign function was needed.
+    pub newton_iterations: u32,
+    pub cold_start: bool,
+}
+
+/// Result of one step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepOutput {
+    /// Joint torques (N m).
+    pub tau: [f64; MAX_JOINTS],
+    pub diagnostics: Diagnostics,
+}
+
+/// The tracker for J joints, N = 2J states, M = 4J (Hamiltonian size).
+#[derive(Debug, Clone)]
+pub struct Tracker<const J: usize, const N: usize, const M: usize> {
+    dynamics: Dynamics<J>,
+    variant: Variant,
+    tf: f64,
+    q: SVector<f64, N>,
+    r_inv: SVector<f64, J>,
+    f: SVector<f64, N>,
+    warm: Option<SMatrix<f64, N, N>>,
+}
+
+impl<const J: usize, const N: usize, const M: usize> Tracker<J, N, M>
+where
+    SMatrix<f64, N, N>: Spectrum,
+{
+    /// Weights are scaled by their common largest entry (DESIGN.md §5); `weights` must have
+    /// N, J and N entries, all finite, Q and F ≥ 0, R > 0 (validated by the configuration).
+    pub fn new(finger: &Finger, weights: &Weights, variant: Variant, tf: f64) -> Self {
+        const { assert!(N == 2 * J && M == 4 * J) };
+        let scale = weights
+            .q
+            .iter()
+            .chain(&weights.r)
+            .chain(&weights.f)
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = if scale > 0.0 { scale } else { 1.0 };
+        Tracker {
+            dynamics: finger.dynamics::<J>(),
+            variant,
+            tf,
+            q: SVector::from_fn(|i, _| weights.q[i] / scale),
+            r_inv: SVector::from_fn(|i, _| scale / weights.r[i]),
+            f: SVector::from_fn(|i, _| weights.f[i] / scale),
+            warm: None,
+        }
+    }
+
+    /// Forget the warm start (a new run).
+    pub fn reset(&mut self) {
+        self.warm = None;
+    }
+
+    /// The SDC pair at a state: A(x), B(x), E = B R⁻¹ Bᵀ, and G(q).
+    #[allow(clippy::type_complexity)]
+    pub fn sdc(
+        &self,
+        q: &SVector<f64, J>,
+        qd: &SVector<f64, J>,
+    ) -> Result<
+        (
+            SMatrix<f64, N, N>,
+            SMatrix<f64, N, J>,
+            SMatrix<f64, N, N>,
+            SVector<f64, J>,
+        ),
+        SdreError,
+    > {
+        let (m, c, g) = self.dynamics.terms(q, qd);
+        let minv = inverse(&m).map_err(|_| SdreError::SingularInertia)?;
+        let mc = minv * c;
+        let mut a = SMatrix::<f64, N, N>::zeros();
+        let mut b = SMatrix::<f64, N, J>::zeros();
+        for k in 0..J {
+            a[(2 * k, 2 * k + 1)] = 1.0;
+            for j in 0..J {
+                a[(2 * k + 1, 2 * j + 1)] = -mc[(k, j)];
+                b[(2 * k + 1, j)] = minv[(k, j)];
+            }
+        }
+        let mut e = SMatrix::<f64, N, N>::zeros();
+        for k in 0..J {
+            for j in 0..J {
+                let mut v = 0.0;
+                for l in 0..J {
+                    v += minv[(k, l)] * self.r_inv[l] * minv[(j, l)];
+                }
+                e[(2 * k + 1, 2 * j + 1)] = v;
+            }
+        }
+        Ok((a, b, e, g))
+    }
+
+    /// Scaled diagonal weights (Q, R⁻¹, F).
+    pub fn scaled_weights(&self) -> (SVector<f64, N>, SVector<f64, J>, SVector<f64, N>) {
+        (self.q, self.r_inv, self.f)
+    }
+
+    /// One controller step.
+    pub fn step(&mut self, input: &StepInput) -> Result<StepOutput, SdreError> {
+        let start = Instant::now();
+        let q = SVector::<f64, J>::from_fn(|i, _| input.q[i]);
+        let qd = SVector::<f64, J>::from_fn(|i, _| input.qd[i]);
+        if !(input.t.is_finite() && q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
+            return Err(SdreError::NotFinite("state"));
+        }
+        let (a, b, e, grav) = self.sdc(&q, &qd)?;
+        let qm = SMatrix::<f64, N, N>::from_diagonal(&self.q);
+        let sol = care::<N, M>(&a, &e, &qm, self.warm.as_ref())?;
+        self.warm = Some(sol.p);
+        let pss = sol.p;
+        let acl = a - e * pss;
+        if sol.abscissa >= 0.0 {
+            return Err(SdreError::Unstable(sol.abscissa));
+        }
+        let mut x = SVector::<f64, N>::zeros();
+        for k in 0..J {
+            x[2 * k] = q[k];
+            x[2 * k + 1] = qd[k];
+        }
+        let (p, g) = if self.variant == Variant::Infinite {
+            let (z, _) = state_point::<N>(input.z);
+            let qz = self.q.component_mul(&z);
+            let gss =
+                -crate::linalg::solve(&acl.transpose(), &qz).map_err(|_| SdreError::Horizon)?;
+            (pss, gss)
+        } else {
+            let tau = (self.tf - input.t).max(0.0);
+            let fm = SMatrix::<f64, N, N>::from_diagonal(&self.f);
+            let hz = Horizon::new(&acl, &e, &pss, &fm, tau)?;
+            let (z, _) = state_point::<N>(input.z);
+            let (zf, _) = state_point::<N>(input.z_final);
+            let qz = self.q.component_mul(&z);
+            let fzf = self.f.component_mul(&zf);
+            let g = match self.variant {
+                Variant::Thesis => hz.g_thesis(&qz, &fzf)?,
+                Variant::Exact => hz.g_exact(&qz, &fzf)?,
+                Variant::Preview => {
+                    let (ia, ib) = preview_integrals(&hz, &self.q, input.preview, input.spacing)?;
+                    hz.g_from(&fzf, &ia, &ib)
+                }
+                Variant::Regulator | Variant::Infinite => SVector::<f64, N>::zeros(),
+            };
+            (hz.p, g)
+        };
+        let u = -(b.transpose() * (p * x - g)).component_mul(&self.r_inv);
+        let torque = u + grav;
+        if !torque.iter().all(|v| v.is_finite()) {
+            return Err(SdreError::NotFinite("torque"));
+        }
+        let mut out = StepOutput::default();
+        for k in 0..J {
+            out.tau[k] = torque[k];
+        }
+        out.diagnostics = Diagnostics {
+            abscissa: sol.abscissa,
+            residual: sol.residual,
+            solve_ns: start.elapsed().as_nanos() as u64,
+            newton_iterations: sol.iterations,
+            cold_start: sol.cold_start,
+        };
+        Ok(out)
+    }
+}
+
+/// A tracker for any supported joint count.
+#[derive(Debug, Clone)]
+pub enum AnyTracker {
+    J1(Tracker<1, 2, 4>),
+    J2(Tracker<2, 4, 8>),
+    J3(Tracker<3, 6, 12>),
+    J4(Tracker<4, 8, 16>),
+}
+
+macro_rules! each {
+    ($s:expr, $t:ident => $e:expr) => {
+        match $s {
+            AnyTracker::J1($t) => $e,
+            AnyTracker::J2($t) => $e,
+            AnyTracker::J3($t) => $e,
+            AnyTracker::J4($t) => $e,
+        }
+    };
+}
+
+impl AnyTracker {
+    /// Weights must already be validated against the joint count.
+    pub fn new(finger: &Finger, weights: &Weights, variant: Variant, tf: f64) -> Self {
+        match finger.joints() {
+            1 => AnyTracker::J1(Tracker::new(finger, weights, variant, tf)),
+            2 => AnyTracker::J2(Tracker::new(finger, weights, variant, tf)),
+            3 => AnyTracker::J3(Tracker::new(finger, weights, variant, tf)),
+            _ => AnyTracker::J4(Tracker::new(finger, weights, variant, tf)),
+        }
+    }
+    pub fn step(&mut self, input: &StepInput) -> Result<StepOutput, SdreError> {
+        each!(self, t => t.step(input))
+    }
+    pub fn reset(&mut self) {
+        each!(self, t => t.reset())
+    }
+}
