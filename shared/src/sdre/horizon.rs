@@ -91,7 +91,9 @@ impl<const N: usize> Horizon<N> {
         let gram = sym(&(phi * d * phi.transpose() - d));
         let y = solve(&(id + w * gram), &w).map_err(|_| SdreError::Horizon)?;
         let delta = sym(&(phi.transpose() * y * phi));
-        let p = pss + delta;
+        // At τ = 0 the definition P(tf) = F is exact; Pss + (F − Pss) would lose F to rounding
+        // when F ≪ Pss (the thesis' F = I is 1e-18 of its R).
+        let p = if tau == 0.0 { *f } else { pss + delta };
         let l = id - delta * d;
         if !p.iter().all(|v| v.is_finite()) {
             return Err(SdreError::Horizon);
@@ -132,14 +134,16 @@ impl<const N: usize> Horizon<N> {
         Ok(-x)
     }
 
-    /// The thesis' g (with its sign corrected): Φᵀ (F z_f − gss) + gss.
+    /// The thesis' g (with its sign corrected): Φᵀ (F z_f − gss) + gss, evaluated as
+    /// Φᵀ F z_f + (∫₀^τ e^{Acl s} ds)ᵀ Q z, the same quantity without the cancellation of gss
+    /// against itself near tf.
     pub fn g_thesis(
         &self,
         qz: &SVector<f64, N>,
         fzf: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, SdreError> {
-        let gss = self.g_steady(qz)?;
-        Ok(self.phi.transpose() * (fzf - gss) + gss)
+        let ia = self.integral()?;
+        Ok(self.phi.transpose() * fzf + ia.transpose() * qz)
     }
 
     /// The exact g for a reference held at z(t) over [t, tf].

@@ -1,0 +1,132 @@
+//! Strict configuration parsing and validation: every shipped file is valid, and bad input is an
+//! error that names the file and the key.
+
+use std::path::Path;
+
+use shared::config::{self, ConfigError};
+
+fn parse(text: &str) -> Result<config::Config, ConfigError> {
+    config::parse(text, Path::new("test.toml"), "test")
+}
+
+const BASE: &str = r#"
+[finger]
+preset = "thumb"
+[reference]
+kind = "sine"
+"#;
+
+fn message(text: &str) -> String {
+    parse(text).unwrap_err().to_string()
+}
+
+#[test]
+fn shipped_configurations_are_valid() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            config::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            count += 1;
+        }
+    }
+    assert!(count >= 8);
+    let d = config::builtin_default();
+    assert_eq!(d.name, "thumb-sine-preview");
+    assert_eq!(d.variant, shared::sdre::Variant::Preview);
+}
+
+#[test]
+fn minimal_file_gets_the_documented_defaults() {
+    let c = parse(BASE).unwrap();
+    assert_eq!(c.name, "test");
+    assert_eq!((c.period, c.duration, c.steps()), (0.001, 10.0, 10_000));
+    assert_eq!(c.weights, shared::sdre::Weights::thesis_thumb());
+    assert_eq!((c.preview_points, c.preview_spacing), (64, 0.02));
+    assert_eq!(c.reference, shared::reference::Reference::thesis_sine());
+}
+
+#[test]
+fn unknown_keys_are_errors_naming_the_key() {
+    let m = message(&format!("{BASE}\n[run]\nperiod = 0.001\nperoid = 0.002\n"));
+    assert!(m.contains("test.toml") && m.contains("peroid"), "{m}");
+    let m = message(&format!("colour = \"red\"\n{BASE}"));
+    assert!(m.contains("colour"), "{m}");
+    let m = message("[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\namplitud = 1.0\n");
+    assert!(m.contains("amplitud"), "{m}");
+    let m = message("[finger]\npreset = \"pinky\"\n[reference]\nkind = \"sine\"\n");
+    assert!(m.contains("pinky"), "{m}");
+    let m = message("[finger]\npreset = \"thumb\"\n[reference]\nkind = \"square\"\n");
+    assert!(m.contains("square"), "{m}");
+}
+
+#[test]
+fn bad_values_name_their_key() {
+    let cases = [
+        ("[controller]\nq = [1.0, 2.0, 3.0]\n", "controller.q"),
+        ("[controller]\nr = [1.0, -2.0]\n", "controller.r"),
+        ("[controller]\nf = [1.0, 1.0, 1.0, -1.0]\n", "controller.f"),
+        ("[controller]\npreview_points = 500\n", "controller.preview_points"),
+        ("[controller]\npreview_spacing = 0.0\n", "controller.preview_spacing"),
+        ("[run]\nperiod = -0.001\n", "run.period"),
+        ("[run]\nduration = 10.0005\n", "run.duration"),
+        ("[run]\nplant_substeps = 0\n", "run.plant_substeps"),
+        ("[run]\ninitial_angles = [0.0]\n", "run.initial_angles"),
+    ];
+    for (extra, key) in cases {
+        let m = message(&format!("{BASE}{extra}"));
+        assert!(m.contains(key) && m.contains("test.toml"), "{key}: {m}");
+    }
+    let m = message("[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\namplitude = [1.0, 2.0, 3.0]\n");
+    assert!(m.contains("reference.amplitude"), "{m}");
+    let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.0\ninertia = 1e-6\n[controller]\nq = [1.0, 1.0]\nr = [1.0]\n[reference]\nkind = \"hold\"\npose = 0.1\n");
+    assert!(m.contains("finger.links[1].mass"), "{m}");
+    let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.01\ninertia = 1e-6\n[reference]\nkind = \"hold\"\npose = 0.1\n");
+    assert!(m.contains("controller.q"), "{m}");
+    let m = message("[reference]\nkind = \"sine\"\n");
+    assert!(m.contains("finger"), "{m}");
+}
+
+#[test]
+fn custom_links_and_every_reference_kind_parse() {
+    let text = r#"
+name = "custom-min-jerk"
+[finger]
+[[finger.links]]
+length = 0.05
+mass = 0.02
+inertia = 4e-6
+com = 0.02
+friction = 1e-5
+[[finger.links]]
+length = 0.03
+mass = 0.01
+inertia = 1e-6
+min_angle = -0.2
+max_angle = 1.6
+[controller]
+variant = "exact"
+q = [1e15, 1e10, 1e15, 1e10]
+r = [1e18, 1e18]
+[reference]
+kind = "min-jerk"
+from = 0.0
+to = [0.5, 1.0]
+start = 0.5
+duration = 2.0
+[run]
+duration = 3.0
+initial_angles = [0.1, 0.0]
+"#;
+    let c = parse(text).unwrap();
+    assert_eq!((c.name.as_str(), c.joints(), c.steps()), ("custom-min-jerk", 2, 3000));
+    assert!(parse(&BASE.replace("kind = \"sine\"", "kind = \"hold\"\npose = [0.2, 0.1]")).is_ok());
+    assert!(parse(&BASE.replace("kind = \"sine\"", "kind = \"cubic\"")).is_ok());
+}
+
+#[test]
+fn missing_file_names_the_path() {
+    let m = config::load(Path::new("/nonexistent/hand.toml")).unwrap_err().to_string();
+    assert!(m.contains("/nonexistent/hand.toml"), "{m}");
+}

@@ -1,0 +1,52 @@
+//! A controller step and a whole simulated period allocate nothing (counting allocator).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use shared::config;
+use shared::sdre::Variant;
+use shared::sim::Simulation;
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn periodic_steps_do_not_allocate() {
+    for name in ["thumb-sine-preview", "index-cubic-preview", "thumb-cubic"] {
+        let mut cfg = config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref()).unwrap();
+        for v in Variant::ALL {
+            cfg.variant = v;
+            let mut sim = Simulation::new(&cfg);
+            // Warm up (the first step solves cold), then count over the rest of the run, which
+            // includes the end of the horizon (partial preview windows, τ = 0).
+            sim.step().unwrap();
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let mut rows = 1;
+            while sim.remaining() > 0 {
+                let row = sim.step().unwrap();
+                std::hint::black_box(row);
+                rows += 1;
+            }
+            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            assert_eq!(rows, cfg.steps() + 1);
+            assert_eq!(after - before, 0, "{name} / {}: {} allocations in the loop", v.name(), after - before);
+        }
+    }
+}

@@ -1,0 +1,81 @@
+//! Closed-loop tracking of the thesis' four cases with the `preview` variant, and a sanity run
+//! of every variant.
+
+use shared::config::{self, Config};
+use shared::sdre::Variant;
+use shared::sim::run_in_process;
+use shared::summary::{summarise, RunLabel, Summary};
+
+fn load(name: &str) -> Config {
+    config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref()).unwrap()
+}
+
+fn run(cfg: &Config) -> Summary {
+    let rows = run_in_process(cfg, |_, _| {}).unwrap();
+    let label = RunLabel {
+        name: &cfg.name,
+        finger: &cfg.finger_name,
+        reference: &cfg.reference_name,
+        variant: cfg.variant.name(),
+    };
+    summarise(&label, &rows, cfg.joints())
+}
+
+#[test]
+fn preview_configurations_track_within_bounds() {
+    for (name, bound) in [
+        ("thumb-sine-preview", 0.5),
+        ("thumb-cubic-preview", 0.5),
+        ("index-sine-preview", 1.0),
+        ("index-cubic-preview", 1.0),
+    ] {
+        let cfg = load(name);
+        assert_eq!(cfg.variant, Variant::Preview);
+        let s = run(&cfg);
+        for j in &s.joints {
+            assert!(
+                j.max_error_deg <= bound,
+                "{name} joint {}: max error {:.4}° over [1 s, 10 s] exceeds {bound}°",
+                j.joint,
+                j.max_error_deg
+            );
+        }
+        // The window covers five time constants of the slowest closed-loop pole seen.
+        let window = (cfg.preview_points - 1) as f64 * cfg.preview_spacing;
+        assert!(
+            window >= 5.0 / -s.max_closed_loop_real_part,
+            "{name}: window {window} s shorter than five time constants ({} s)",
+            5.0 / -s.max_closed_loop_real_part
+        );
+        assert!(s.max_riccati_residual <= 1e-10);
+    }
+}
+
+#[test]
+fn every_variant_runs_the_thumb_and_the_preview_beats_the_thesis() {
+    let mut cfg = load("thumb-sine");
+    let mut max_err = std::collections::HashMap::new();
+    for v in Variant::ALL {
+        cfg.variant = v;
+        let s = run(&cfg);
+        assert_eq!(s.periods, 10_001);
+        let worst = s.joints.iter().map(|j| j.max_error_deg).fold(0.0, f64::max);
+        assert!(worst.is_finite());
+        max_err.insert(v.name(), worst);
+    }
+    // The regulator ignores the reference; everything that tracks does better than it.
+    assert!(max_err["preview"] < max_err["thesis"]);
+    assert!(max_err["exact"] < max_err["regulator"]);
+    assert!(max_err["infinite"] < max_err["regulator"]);
+}
+
+#[test]
+fn lockstep_repeats_bit_for_bit() {
+    let cfg = load("index-cubic-preview");
+    let a = run_in_process(&cfg, |_, _| {}).unwrap();
+    let b = run_in_process(&cfg, |_, _| {}).unwrap();
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x.t, x.q, x.qd, x.tau), (y.t, y.q, y.qd, y.tau));
+    }
+}
