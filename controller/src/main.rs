@@ -1,1 +1,6 @@
-fn main() {}
+//! controller: not built yet (the process set comes with its own issue).
+
+fn main() {
+    eprintln!("controller: not built yet; use `hand sim --in-process` for now");
+    std::process::exit(2);
+}

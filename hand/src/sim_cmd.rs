@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 use shared::config::{self, Config};
+use shared::sdre::Variant;
 use shared::summary::{summarise, RunLabel};
 
 use crate::failure::{runtime, usage, Failure};
@@ -22,6 +23,19 @@ pub struct SimArgs {
     /// Output directory (default: runs/<name>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Override the configuration's controller variant.
+    #[arg(long, value_parser = parse_variant)]
+    pub variant: Option<Variant>,
+}
+
+fn parse_variant(s: &str) -> Result<Variant, String> {
+    Variant::ALL
+        .into_iter()
+        .find(|v| v.name() == s)
+        .ok_or_else(|| {
+            let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
+            format!("unknown variant `{s}`; expected one of {}", names.join(", "))
+        })
 }
 
 /// One paragraph describing a configuration.
@@ -42,10 +56,16 @@ pub fn describe(cfg: &Config) -> String {
 }
 
 pub fn sim(args: SimArgs) -> Result<(), Failure> {
-    let cfg = match &args.config {
+    let mut cfg = match &args.config {
         Some(p) => config::load(p).map_err(usage)?,
         None => config::builtin_default(),
     };
+    if let Some(v) = args.variant {
+        cfg.variant = v;
+        cfg.name = format!("{}-{}", cfg.name.trim_end_matches("-preview"), v.name());
+        cfg.source.controller.variant = Some(v);
+        cfg.source.name = Some(cfg.name.clone());
+    }
     if !args.in_process {
         return Err(usage(anyhow::anyhow!(
             "the multi-process simulation is not built yet; add --in-process"
@@ -58,7 +78,7 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
     let started = Instant::now();
     let show = cfg.duration > 1.0;
     let rows = shared::sim::run_in_process(&cfg, |done, total| {
-        if show && (done % 10_000 == 0 || done == total) {
+        if show && (done % 5_000 == 0 || done == total) {
             eprint!("\r  simulated {done}/{total} periods");
             let _ = std::io::stderr().flush();
         }

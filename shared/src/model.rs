@@ -236,6 +236,7 @@ impl<const J: usize> Dynamics<J> {
         self.mass_matrix_from(&c)
     }
 
+    #[allow(clippy::needless_range_loop)] // index arithmetic mirrors the formula
     fn mass_matrix_from(&self, c: &[[f64; J]; J]) -> SMatrix<f64, J, J> {
         let mut m = SMatrix::<f64, J, J>::zeros();
         for i in 0..J {
@@ -263,6 +264,7 @@ impl<const J: usize> Dynamics<J> {
         self.dm_from(&s)
     }
 
+    #[allow(clippy::needless_range_loop)] // index arithmetic mirrors the formula
     fn dm_from(&self, s: &[[f64; J]; J]) -> [SMatrix<f64, J, J>; J] {
         let mut dm = [SMatrix::<f64, J, J>::zeros(); J];
         for (cidx, d) in dm.iter_mut().enumerate() {

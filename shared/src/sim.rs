@@ -134,7 +134,7 @@ impl<'c> Simulation<'c> {
     }
 }
 
-/// Run a whole configuration; `progress(done, total)` is called every 1000 periods.
+/// Run a whole configuration; `progress(done, total)` is called every 1000 periods and at the end.
 pub fn run_in_process(
     cfg: &Config,
     mut progress: impl FnMut(usize, usize),
@@ -144,7 +144,7 @@ pub fn run_in_process(
     let mut sim = Simulation::new(cfg);
     while sim.remaining() > 0 {
         rows.push(sim.step()?);
-        if rows.len() % 1000 == 0 {
+        if rows.len() % 1000 == 0 || rows.len() == total {
             progress(rows.len(), total);
         }
     }

@@ -1,6 +1,7 @@
 //! A controller step and a whole simulated period allocate nothing (counting allocator).
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use shared::config;
@@ -10,16 +11,27 @@ use shared::sim::Simulation;
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only the thread under test counts (the test harness allocates on its own threads).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn note() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        note();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        note();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -38,12 +50,14 @@ fn periodic_steps_do_not_allocate() {
             // includes the end of the horizon (partial preview windows, τ = 0).
             sim.step().unwrap();
             let before = ALLOCATIONS.load(Ordering::SeqCst);
+            COUNTING.with(|c| c.set(true));
             let mut rows = 1;
             while sim.remaining() > 0 {
                 let row = sim.step().unwrap();
                 std::hint::black_box(row);
                 rows += 1;
             }
+            COUNTING.with(|c| c.set(false));
             let after = ALLOCATIONS.load(Ordering::SeqCst);
             assert_eq!(rows, cfg.steps() + 1);
             assert_eq!(after - before, 0, "{name} / {}: {} allocations in the loop", v.name(), after - before);

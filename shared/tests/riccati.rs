@@ -13,7 +13,7 @@ use shared::sim::run_in_process;
 fn thesis_fingers_along_their_runs() {
     // States visited by the thesis' own runs (variant thesis, both references).
     for name in ["thumb-sine", "thumb-cubic", "index-sine", "index-cubic"] {
-        let cfg = config::load(&format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref()).unwrap();
+        let cfg = config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref()).unwrap();
         let rows = run_in_process(&cfg, |_, _| {}).unwrap();
         let mut worst = 0.0f64;
         for row in rows.iter().step_by(97) {

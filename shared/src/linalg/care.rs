@@ -18,6 +18,9 @@ use thiserror::Error;
 
 /// Relative residual a solution must reach.
 pub const RESIDUAL_TOL: f64 = 1e-10;
+/// Newton–Kleinman stops once the residual is this far inside the tolerance (one more iteration
+/// would only chase rounding).
+pub const NEWTON_TARGET: f64 = 1e-11;
 
 /// Why a Riccati solve failed.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
@@ -71,7 +74,7 @@ fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
 }
 
 /// Newton–Kleinman from `p0` (A − E p0 must be Hurwitz for convergence): iterate until the
-/// relative residual stops improving or `max_iter` is reached. Returns P, its residual and the
+/// relative residual is below [`NEWTON_TARGET`], stops improving, or `max_iter` is reached. Returns P, its residual and the
 /// iterations taken; the caller judges the result.
 pub fn care_newton<const N: usize>(
     a: &SMatrix<f64, N, N>,
@@ -84,7 +87,7 @@ pub fn care_newton<const N: usize>(
     let mut res = care_residual(a, e, q, &p);
     let mut it = 0;
     while it < max_iter {
-        if res <= 1e-14 {
+        if res <= NEWTON_TARGET {
             break;
         }
         let ak = a - e * p;

@@ -16,14 +16,15 @@ pub struct Singular;
 
 /// Factor the `n`×`n` column-major matrix in `a` (leading dimension `ld`) in place: on success
 /// `a` holds L (unit lower, below the diagonal) and U, and `piv[k]` the row swapped with row k.
+#[inline(always)]
 pub fn lu_factor(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> Result<(), Singular> {
     for k in 0..n {
+        let col = &a[k * ld..k * ld + n];
         let mut p = k;
-        let mut best = a[k * ld + k].abs();
-        for i in k + 1..n {
-            let v = a[k * ld + i].abs();
-            if v > best {
-                best = v;
+        let mut best = col[k].abs();
+        for (i, v) in col.iter().enumerate().skip(k + 1) {
+            if v.abs() > best {
+                best = v.abs();
                 p = i;
             }
         }
@@ -36,15 +37,19 @@ pub fn lu_factor(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> Resul
                 a.swap(j * ld + k, j * ld + p);
             }
         }
-        let inv = 1.0 / a[k * ld + k];
-        for i in k + 1..n {
-            a[k * ld + i] *= inv;
+        let (left, right) = a.split_at_mut((k + 1) * ld);
+        let colk = &mut left[k * ld..k * ld + n];
+        let inv = 1.0 / colk[k];
+        for v in &mut colk[k + 1..n] {
+            *v *= inv;
         }
+        let colk = &colk[k + 1..n];
         for j in k + 1..n {
-            let f = a[j * ld + k];
+            let colj = &mut right[(j - k - 1) * ld..(j - k - 1) * ld + n];
+            let f = colj[k];
             if f != 0.0 {
-                for i in k + 1..n {
-                    a[j * ld + i] -= a[k * ld + i] * f;
+                for (x, l) in colj[k + 1..n].iter_mut().zip(colk) {
+                    *x -= l * f;
                 }
             }
         }
@@ -53,38 +58,44 @@ pub fn lu_factor(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> Resul
 }
 
 /// Solve with a factorisation from [`lu_factor`]; `b` (length `n`) is overwritten by x.
+#[inline(always)]
 pub fn lu_solve(a: &[f64], n: usize, ld: usize, piv: &[usize], b: &mut [f64]) {
-    for k in 0..n {
-        b.swap(k, piv[k]);
+    for (k, &p) in piv.iter().enumerate().take(n) {
+        b.swap(k, p);
     }
     for j in 0..n {
         let bj = b[j];
         if bj != 0.0 {
-            for i in j + 1..n {
-                b[i] -= a[j * ld + i] * bj;
+            let col = &a[j * ld + j + 1..j * ld + n];
+            for (x, l) in b[j + 1..n].iter_mut().zip(col) {
+                *x -= l * bj;
             }
         }
     }
     for j in (0..n).rev() {
         b[j] /= a[j * ld + j];
         let bj = b[j];
-        for i in 0..j {
-            b[i] -= a[j * ld + i] * bj;
+        let col = &a[j * ld..j * ld + j];
+        for (x, u) in b[..j].iter_mut().zip(col) {
+            *x -= u * bj;
         }
     }
 }
 
-/// X = A⁻¹ B for fixed-size matrices.
+/// X = A⁻¹ B for fixed-size matrices (LU with partial pivoting).
 pub fn solve<const N: usize, const K: usize>(
     a: &SMatrix<f64, N, N>,
     b: &SMatrix<f64, N, K>,
 ) -> Result<SMatrix<f64, N, K>, Singular> {
     let mut lu = *a;
-    let mut piv = [0usize; N];
-    lu_factor(lu.as_mut_slice(), N, N, &mut piv)?;
     let mut x = *b;
+    let mut piv = [0usize; N];
+    // Column-major elimination: the inner loops run down contiguous columns.
+    lu_factor(lu.as_mut_slice(), N, N, &mut piv)?;
+    let l = lu.as_slice();
     for j in 0..K {
-        lu_solve(lu.as_slice(), N, N, &piv, x.column_mut(j).as_mut_slice());
+        let col = &mut x.as_mut_slice()[j * N..(j + 1) * N];
+        lu_solve(l, N, N, &piv, col);
     }
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)

@@ -1,11 +1,11 @@
 //! Algebraic Lyapunov equation A X + X Aᵀ + C = 0 for symmetric C and X.
 //!
 //! The symmetric unknowns (N(N+1)/2 of them, at most 36 for the 8-state model) form one
-//! Kronecker system, solved by LU with partial pivoting in a stack buffer. For the sizes of a
+//! Kronecker system, solved by the fixed-size LU with partial pivoting on the stack. For the sizes of a
 //! finger this is as fast as Bartels–Stewart and has no Schur form to get wrong.
 
-use super::lu::{lu_factor, lu_solve, Singular, MAX_DIM};
-use nalgebra::SMatrix;
+use super::lu::{solve, Singular};
+use nalgebra::{SMatrix, SVector};
 
 #[inline]
 fn sym_index(n: usize, i: usize, j: usize) -> usize {
@@ -20,38 +20,50 @@ pub fn lyap<const N: usize>(
     a: &SMatrix<f64, N, N>,
     c: &SMatrix<f64, N, N>,
 ) -> Result<SMatrix<f64, N, N>, Singular> {
-    let m = N * (N + 1) / 2;
-    assert!(m <= MAX_DIM, "Lyapunov solver supports at most 8 states");
-    let mut k = [0.0f64; MAX_DIM * MAX_DIM];
-    let mut rhs = [0.0f64; MAX_DIM];
-    let mut piv = [0usize; MAX_DIM];
-    let ld = m;
+    // The Kronecker buffer is sized for this N (zeroing a buffer for 8 states on every call of a
+    // 2-state problem would cost more than the solve).
+    match N {
+        1 => lyap_in::<N, 1>(a, c),
+        2 => lyap_in::<N, 3>(a, c),
+        3 => lyap_in::<N, 6>(a, c),
+        4 => lyap_in::<N, 10>(a, c),
+        5 => lyap_in::<N, 15>(a, c),
+        6 => lyap_in::<N, 21>(a, c),
+        7 => lyap_in::<N, 28>(a, c),
+        8 => lyap_in::<N, 36>(a, c),
+        _ => panic!("Lyapunov solver supports at most 8 states"),
+    }
+}
+
+/// The Kronecker system of M = N(N+1)/2 unknowns, solved by the fixed-size LU.
+fn lyap_in<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    c: &SMatrix<f64, N, N>,
+) -> Result<SMatrix<f64, N, N>, Singular> {
+    debug_assert!(M == N * (N + 1) / 2);
+    let mut k = SMatrix::<f64, M, M>::zeros();
+    let mut rhs = SVector::<f64, M>::zeros();
     for i in 0..N {
         for j in i..N {
             let r = sym_index(N, i, j);
             // (A X)_ij = Σ_k A_ik X_kj ; (X Aᵀ)_ij = Σ_k X_ik A_jk.
             for q in 0..N {
-                k[sym_index(N, q, j) * ld + r] += a[(i, q)];
-                k[sym_index(N, i, q) * ld + r] += a[(j, q)];
+                k[(r, sym_index(N, q, j))] += a[(i, q)];
+                k[(r, sym_index(N, i, q))] += a[(j, q)];
             }
             rhs[r] = -0.5 * (c[(i, j)] + c[(j, i)]);
         }
     }
-    lu_factor(&mut k[..m * ld], m, ld, &mut piv[..m])?;
-    lu_solve(&k[..m * ld], m, ld, &piv[..m], &mut rhs[..m]);
+    let sol = solve(&k, &rhs)?;
     let mut x = SMatrix::<f64, N, N>::zeros();
     for i in 0..N {
         for j in i..N {
-            let v = rhs[sym_index(N, i, j)];
+            let v = sol[sym_index(N, i, j)];
             x[(i, j)] = v;
             x[(j, i)] = v;
         }
     }
-    if x.iter().all(|v| v.is_finite()) {
-        Ok(x)
-    } else {
-        Err(Singular)
-    }
+    Ok(x)
 }
 
 #[cfg(test)]
@@ -75,15 +87,16 @@ mod tests {
         let a = Matrix3::new(-1.0, 0.5, 0.0, 0.0, -2.0, 1.0, 0.2, 0.0, -3.0);
         let c = Matrix3::identity();
         let x = lyap(&a, &c).unwrap();
-        let h = 1e-3;
+        let h = 2.5e-4;
         let step = super::super::expm::expm(&(a * h)).unwrap();
         let mut e = Matrix3::identity();
         let mut sum = c * 0.5 * h;
-        for _ in 0..40_000 {
+        for _ in 0..160_000 {
             e = step * e;
             sum += e * c * e.transpose() * h;
         }
-        assert!((sum - x).norm() / x.norm() < 1e-6);
+        let err = (sum - x).norm() / x.norm();
+        assert!(err < 1e-6, "integral differs by {err}");
     }
 
     #[test]

@@ -85,7 +85,10 @@ pub struct Tracker<const J: usize, const N: usize, const M: usize> {
     q: SVector<f64, N>,
     r_inv: SVector<f64, J>,
     f: SVector<f64, N>,
-    warm: Option<SMatrix<f64, N, N>>,
+    /// The last steady-state solutions (newest first, `history` of them valid), for an
+    /// extrapolated warm start.
+    warm: [SMatrix<f64, N, N>; 3],
+    history: usize,
 }
 
 impl<const J: usize, const N: usize, const M: usize> Tracker<J, N, M>
@@ -110,13 +113,14 @@ where
             q: SVector::from_fn(|i, _| weights.q[i] / scale),
             r_inv: SVector::from_fn(|i, _| scale / weights.r[i]),
             f: SVector::from_fn(|i, _| weights.f[i] / scale),
-            warm: None,
+            warm: [SMatrix::zeros(); 3],
+            history: 0,
         }
     }
 
     /// Forget the warm start (a new run).
     pub fn reset(&mut self) {
-        self.warm = None;
+        self.history = 0;
     }
 
     /// The SDC pair at a state: A(x), B(x), E = B R⁻¹ Bᵀ, and G(q).
@@ -174,8 +178,19 @@ where
         }
         let (a, b, e, grav) = self.sdc(&q, &qd)?;
         let qm = SMatrix::<f64, N, N>::from_diagonal(&self.q);
-        let sol = care::<N, M>(&a, &e, &qm, self.warm.as_ref())?;
-        self.warm = Some(sol.p);
+        // Warm start: the last solutions extrapolated quadratically (the state moves smoothly
+        // from period to period, so one Newton–Kleinman iteration then reaches rounding level);
+        // a poor guess only costs the cold solve.
+        let [p1, p2, p3] = &self.warm;
+        let guess = match self.history {
+            0 => None,
+            1 => Some(*p1),
+            2 => Some(p1 * 2.0 - p2),
+            _ => Some(p1 * 3.0 - p2 * 3.0 + p3),
+        };
+        let sol = care::<N, M>(&a, &e, &qm, guess.as_ref())?;
+        self.history = if sol.cold_start { 1 } else { (self.history + 1).min(3) };
+        self.warm = [sol.p, *p1, *p2];
         let pss = sol.p;
         let acl = a - e * pss;
         if sol.abscissa >= 0.0 {
@@ -231,8 +246,10 @@ where
     }
 }
 
-/// A tracker for any supported joint count.
+/// A tracker for any supported joint count (one per process, so the size spread of the
+/// variants does not matter).
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
 pub enum AnyTracker {
     J1(Tracker<1, 2, 4>),
     J2(Tracker<2, 4, 8>),
