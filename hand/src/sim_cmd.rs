@@ -34,7 +34,10 @@ fn parse_variant(s: &str) -> Result<Variant, String> {
         .find(|v| v.name() == s)
         .ok_or_else(|| {
             let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
-            format!("unknown variant `{s}`; expected one of {}", names.join(", "))
+            format!(
+                "unknown variant `{s}`; expected one of {}",
+                names.join(", ")
+            )
         })
 }
 

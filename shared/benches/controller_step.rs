@@ -34,17 +34,20 @@ fn bench(c: &mut Criterion) {
                 .collect();
             let n = cfg.joints();
             let mut i = 0usize;
-            group.bench_function(BenchmarkId::new(name.trim_end_matches("-sine-preview"), variant.name()), |b| {
-                b.iter(|| {
-                    let k = picks[i];
-                    let r = &rows[k];
-                    let out = tracker
-                        .step(&windows[i].input(r.t, &r.q[..n], &r.qd[..n]))
-                        .unwrap();
-                    i = (i + 1) % picks.len();
-                    out.tau
-                })
-            });
+            group.bench_function(
+                BenchmarkId::new(name.trim_end_matches("-sine-preview"), variant.name()),
+                |b| {
+                    b.iter(|| {
+                        let k = picks[i];
+                        let r = &rows[k];
+                        let out = tracker
+                            .step(&windows[i].input(r.t, &r.q[..n], &r.qd[..n]))
+                            .unwrap();
+                        i = (i + 1) % picks.len();
+                        out.tau
+                    })
+                },
+            );
         }
     }
     group.finish();

@@ -67,8 +67,14 @@ fn bad_values_name_their_key() {
         ("[controller]\nq = [1.0, 2.0, 3.0]\n", "controller.q"),
         ("[controller]\nr = [1.0, -2.0]\n", "controller.r"),
         ("[controller]\nf = [1.0, 1.0, 1.0, -1.0]\n", "controller.f"),
-        ("[controller]\npreview_points = 500\n", "controller.preview_points"),
-        ("[controller]\npreview_spacing = 0.0\n", "controller.preview_spacing"),
+        (
+            "[controller]\npreview_points = 500\n",
+            "controller.preview_points",
+        ),
+        (
+            "[controller]\npreview_spacing = 0.0\n",
+            "controller.preview_spacing",
+        ),
         ("[run]\nperiod = -0.001\n", "run.period"),
         ("[run]\nduration = 10.0005\n", "run.duration"),
         ("[run]\nplant_substeps = 0\n", "run.plant_substeps"),
@@ -78,7 +84,9 @@ fn bad_values_name_their_key() {
         let m = message(&format!("{BASE}{extra}"));
         assert!(m.contains(key) && m.contains("test.toml"), "{key}: {m}");
     }
-    let m = message("[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\namplitude = [1.0, 2.0, 3.0]\n");
+    let m = message(
+        "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\namplitude = [1.0, 2.0, 3.0]\n",
+    );
     assert!(m.contains("reference.amplitude"), "{m}");
     let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.0\ninertia = 1e-6\n[controller]\nq = [1.0, 1.0]\nr = [1.0]\n[reference]\nkind = \"hold\"\npose = 0.1\n");
     assert!(m.contains("finger.links[1].mass"), "{m}");
@@ -120,13 +128,18 @@ duration = 3.0
 initial_angles = [0.1, 0.0]
 "#;
     let c = parse(text).unwrap();
-    assert_eq!((c.name.as_str(), c.joints(), c.steps()), ("custom-min-jerk", 2, 3000));
+    assert_eq!(
+        (c.name.as_str(), c.joints(), c.steps()),
+        ("custom-min-jerk", 2, 3000)
+    );
     assert!(parse(&BASE.replace("kind = \"sine\"", "kind = \"hold\"\npose = [0.2, 0.1]")).is_ok());
     assert!(parse(&BASE.replace("kind = \"sine\"", "kind = \"cubic\"")).is_ok());
 }
 
 #[test]
 fn missing_file_names_the_path() {
-    let m = config::load(Path::new("/nonexistent/hand.toml")).unwrap_err().to_string();
+    let m = config::load(Path::new("/nonexistent/hand.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(m.contains("/nonexistent/hand.toml"), "{m}");
 }

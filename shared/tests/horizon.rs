@@ -36,7 +36,13 @@ fn brute_force<const N: usize>(
     let mut out = Vec::new();
     for &target in at {
         while s < target - 1e-15 {
-            let h0: f64 = if s < 0.5 { 2e-6 } else if s < 5.0 { 2e-5 } else { 1e-4 };
+            let h0: f64 = if s < 0.5 {
+                2e-6
+            } else if s < 5.0 {
+                2e-5
+            } else {
+                1e-4
+            };
             let h = h0.min(target - s);
             let (k1p, k1g) = rhs(s, &p, &g);
             let (k2p, k2g) = rhs(s + h / 2.0, &(p + k1p * (h / 2.0)), &(g + k1g * (h / 2.0)));
@@ -74,16 +80,25 @@ where
         assert!(ep <= 1e-8, "{label} τ={tau}: P relative error {ep:.2e}");
         let g = hz.g_exact(&qz, &fzf).unwrap();
         let eg = rel(&g, g_rk);
-        assert!(eg <= 1e-8, "{label} τ={tau}: exact g relative error {eg:.2e}");
+        assert!(
+            eg <= 1e-8,
+            "{label} τ={tau}: exact g relative error {eg:.2e}"
+        );
         let gt = hz.g_thesis(&qz, &fzf).unwrap();
         let et = rel(&gt, &thesis[i].1);
-        assert!(et <= 1e-8, "{label} τ={tau}: thesis g relative error {et:.2e}");
+        assert!(
+            et <= 1e-8,
+            "{label} τ={tau}: thesis g relative error {et:.2e}"
+        );
     }
     // The infinite-horizon pair is the limit of both.
     let hz = Horizon::new(&acl, &fz.e, &pss, &fm, 50.0).unwrap();
     assert!(rel(&hz.p, &pss) < 1e-12);
     let gss = hz.g_steady(&qz).unwrap();
-    assert!(rel(&gss, &exact[HORIZONS.len() - 1].1) < 1e-8, "{label}: gss");
+    assert!(
+        rel(&gss, &exact[HORIZONS.len() - 1].1) < 1e-8,
+        "{label}: gss"
+    );
     // Long horizons: nothing overflows, P → Pss.
     for tau in [100.0, 1e3, 1e4] {
         let hz = Horizon::new(&acl, &fz.e, &pss, &fm, tau).unwrap();
@@ -109,7 +124,10 @@ fn thumb_exact_and_thesis_match_brute_force() {
 
 #[test]
 fn index_exact_and_thesis_match_brute_force() {
-    check_exact_and_thesis::<6, 12>(&index_at([0.5, 0.3, -0.2], [0.9, -0.4, 0.6]), "index moving");
+    check_exact_and_thesis::<6, 12>(
+        &index_at([0.5, 0.3, -0.2], [0.9, -0.4, 0.6]),
+        "index moving",
+    );
 }
 
 /// The `preview` g: windows shorter and longer than the horizon, partial segments, the held tail.
@@ -146,7 +164,10 @@ where
         let (a, b) = preview_integrals(&hz, &fz.q, &window, spacing).unwrap();
         let g = hz.g_from(&(fm * zf), &a, &b);
         let err = rel(&g, &bf[0].1);
-        assert!(err <= 1e-8, "{label} τ={tau}: preview g relative error {err:.2e}");
+        assert!(
+            err <= 1e-8,
+            "{label} τ={tau}: preview g relative error {err:.2e}"
+        );
     }
 }
 

@@ -19,7 +19,10 @@ fn four_link() -> Finger {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
 }
@@ -82,7 +85,12 @@ fn two_link_matches_the_thesis_closed_forms() {
         let (c2, s2) = (q[1].cos(), q[1].sin());
         let m = d.mass_matrix(&q);
         // (3.2.22)–(3.2.25)
-        let m11 = 2.0 * m2 * l1_len * l2 * c2 + m1 * l1 * l1 + m2 * l1_len * l1_len + m2 * l2 * l2 + i1 + i2;
+        let m11 = 2.0 * m2 * l1_len * l2 * c2
+            + m1 * l1 * l1
+            + m2 * l1_len * l1_len
+            + m2 * l2 * l2
+            + i1
+            + i2;
         let m12 = m2 * l1_len * l2 * c2 + m2 * l2 * l2 + i2;
         let m22 = m2 * l2 * l2 + i2;
         let exact = SMatrix::<f64, 2, 2>::new(m11, m12, m12, m22);
@@ -92,14 +100,18 @@ fn two_link_matches_the_thesis_closed_forms() {
         let cvec = d.coriolis(&q, &qd) * qd;
         let c1 = -2.0 * h * qd[0] * qd[1] - h * qd[1] * qd[1];
         let c2v = h * qd[0] * qd[0];
-        assert!((cvec[0] - c1).abs() < 1e-15 && (cvec[1] - c2v).abs() < 1e-15, "C q̇");
+        assert!(
+            (cvec[0] - c1).abs() < 1e-15 && (cvec[1] - c2v).abs() < 1e-15,
+            "C q̇"
+        );
         // The Christoffel matrix itself.
         let cm = d.coriolis(&q, &qd);
         let exact_c = SMatrix::<f64, 2, 2>::new(-h * qd[1], -h * (qd[0] + qd[1]), h * qd[0], 0.0);
         assert!((cm - exact_c).norm() < 1e-15, "C matrix");
         // (3.2.28)–(3.2.29)
         let g = d.gravity(&q);
-        let g1 = GRAVITY * (m1 * l1 * q[0].cos() + m2 * l1_len * q[0].cos() + m2 * l2 * (q[0] + q[1]).cos());
+        let g1 = GRAVITY
+            * (m1 * l1 * q[0].cos() + m2 * l1_len * q[0].cos() + m2 * l2 * (q[0] + q[1]).cos());
         let g2 = GRAVITY * m2 * l2 * (q[0] + q[1]).cos();
         assert!((g[0] - g1).abs() < 1e-15 && (g[1] - g2).abs() < 1e-15, "G");
     }
@@ -170,23 +182,58 @@ fn bad_parameters_are_typed_errors() {
     let ok = Link::new(0.04, 0.03, 4e-6);
     let mut bad = ok;
     bad.mass = 0.0;
-    assert!(matches!(Finger::new(vec![ok, bad]), Err(ModelError::NotPositive { link: 2, what: "mass", .. })));
+    assert!(matches!(
+        Finger::new(vec![ok, bad]),
+        Err(ModelError::NotPositive {
+            link: 2,
+            what: "mass",
+            ..
+        })
+    ));
     bad = ok;
     bad.length = -1.0;
-    assert!(matches!(Finger::new(vec![bad]), Err(ModelError::NotPositive { link: 1, what: "length", .. })));
+    assert!(matches!(
+        Finger::new(vec![bad]),
+        Err(ModelError::NotPositive {
+            link: 1,
+            what: "length",
+            ..
+        })
+    ));
     bad = ok;
     bad.inertia = f64::NAN;
-    assert!(matches!(Finger::new(vec![bad]), Err(ModelError::NotPositive { what: "inertia", .. })));
+    assert!(matches!(
+        Finger::new(vec![bad]),
+        Err(ModelError::NotPositive {
+            what: "inertia",
+            ..
+        })
+    ));
     bad = ok;
     bad.com = Some(0.05);
-    assert!(matches!(Finger::new(vec![bad]), Err(ModelError::ComOutside { link: 1, .. })));
+    assert!(matches!(
+        Finger::new(vec![bad]),
+        Err(ModelError::ComOutside { link: 1, .. })
+    ));
     bad = ok;
     bad.com = Some(-0.001);
-    assert!(matches!(Finger::new(vec![bad]), Err(ModelError::ComOutside { .. })));
+    assert!(matches!(
+        Finger::new(vec![bad]),
+        Err(ModelError::ComOutside { .. })
+    ));
     bad = ok;
     bad.min_angle = Some(1.0);
     bad.max_angle = Some(0.0);
-    assert!(matches!(Finger::new(vec![bad]), Err(ModelError::Limits { .. })));
-    assert!(matches!(Finger::new(vec![]), Err(ModelError::JointCount(0))));
-    assert!(matches!(Finger::new(vec![ok; 5]), Err(ModelError::JointCount(5))));
+    assert!(matches!(
+        Finger::new(vec![bad]),
+        Err(ModelError::Limits { .. })
+    ));
+    assert!(matches!(
+        Finger::new(vec![]),
+        Err(ModelError::JointCount(0))
+    ));
+    assert!(matches!(
+        Finger::new(vec![ok; 5]),
+        Err(ModelError::JointCount(5))
+    ));
 }

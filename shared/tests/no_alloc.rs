@@ -42,7 +42,9 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn periodic_steps_do_not_allocate() {
     for name in ["thumb-sine-preview", "index-cubic-preview", "thumb-cubic"] {
-        let mut cfg = config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref()).unwrap();
+        let mut cfg =
+            config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref())
+                .unwrap();
         for v in Variant::ALL {
             cfg.variant = v;
             let mut sim = Simulation::new(&cfg);
@@ -60,7 +62,13 @@ fn periodic_steps_do_not_allocate() {
             COUNTING.with(|c| c.set(false));
             let after = ALLOCATIONS.load(Ordering::SeqCst);
             assert_eq!(rows, cfg.steps() + 1);
-            assert_eq!(after - before, 0, "{name} / {}: {} allocations in the loop", v.name(), after - before);
+            assert_eq!(
+                after - before,
+                0,
+                "{name} / {}: {} allocations in the loop",
+                v.name(),
+                after - before
+            );
         }
     }
 }

@@ -6,14 +6,18 @@ mod common;
 use common::{index_at, rel, thumb_at, Lcg};
 use nalgebra::SMatrix;
 use shared::config;
-use shared::linalg::care::{bass_initial, care, care_newton, care_residual, care_sign, CareError, RESIDUAL_TOL};
+use shared::linalg::care::{
+    bass_initial, care, care_newton, care_residual, care_sign, CareError, RESIDUAL_TOL,
+};
 use shared::sim::run_in_process;
 
 #[test]
 fn thesis_fingers_along_their_runs() {
     // States visited by the thesis' own runs (variant thesis, both references).
     for name in ["thumb-sine", "thumb-cubic", "index-sine", "index-cubic"] {
-        let cfg = config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref()).unwrap();
+        let cfg =
+            config::load(format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")).as_ref())
+                .unwrap();
         let rows = run_in_process(&cfg, |_, _| {}).unwrap();
         let mut worst = 0.0f64;
         for row in rows.iter().step_by(97) {
@@ -25,27 +29,55 @@ fn thesis_fingers_along_their_runs() {
                 worst = worst.max(s.residual);
                 let p0 = bass_initial(&fz.a, &fz.e).unwrap();
                 let (pn, res, _) = care_newton(&fz.a, &fz.e, &qm, &p0, 60).unwrap();
-                assert!(res <= RESIDUAL_TOL, "{name} t={} Newton residual {res}", row.t);
-                assert!(rel(&pn, &s.p) < 1e-8, "{name} t={}: methods differ by {}", row.t, rel(&pn, &s.p));
+                assert!(
+                    res <= RESIDUAL_TOL,
+                    "{name} t={} Newton residual {res}",
+                    row.t
+                );
+                assert!(
+                    rel(&pn, &s.p) < 1e-8,
+                    "{name} t={}: methods differ by {}",
+                    row.t,
+                    rel(&pn, &s.p)
+                );
             } else {
-                let fz = index_at([row.q[0], row.q[1], row.q[2]], [row.qd[0], row.qd[1], row.qd[2]]);
+                let fz = index_at(
+                    [row.q[0], row.q[1], row.q[2]],
+                    [row.qd[0], row.qd[1], row.qd[2]],
+                );
                 let qm = SMatrix::from_diagonal(&fz.q);
                 let s = care::<6, 12>(&fz.a, &fz.e, &qm, None).unwrap();
                 worst = worst.max(s.residual);
                 let p0 = bass_initial(&fz.a, &fz.e).unwrap();
                 let (pn, res, _) = care_newton(&fz.a, &fz.e, &qm, &p0, 60).unwrap();
-                assert!(res <= RESIDUAL_TOL, "{name} t={} Newton residual {res}", row.t);
-                assert!(rel(&pn, &s.p) < 1e-8, "{name} t={}: methods differ by {}", row.t, rel(&pn, &s.p));
+                assert!(
+                    res <= RESIDUAL_TOL,
+                    "{name} t={} Newton residual {res}",
+                    row.t
+                );
+                assert!(
+                    rel(&pn, &s.p) < 1e-8,
+                    "{name} t={}: methods differ by {}",
+                    row.t,
+                    rel(&pn, &s.p)
+                );
             }
             // The warm-started solves the controller used.
-            assert!(row.diagnostics.residual <= RESIDUAL_TOL, "{name} t={} residual {}", row.t, row.diagnostics.residual);
+            assert!(
+                row.diagnostics.residual <= RESIDUAL_TOL,
+                "{name} t={} residual {}",
+                row.t,
+                row.diagnostics.residual
+            );
             assert!(row.diagnostics.abscissa < 0.0);
         }
         assert!(worst <= RESIDUAL_TOL, "{name}: worst residual {worst}");
     }
 }
 
-fn random_problem<const N: usize, const K: usize>(rng: &mut Lcg) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+fn random_problem<const N: usize, const K: usize>(
+    rng: &mut Lcg,
+) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
     let a = SMatrix::<f64, N, N>::from_fn(|_, _| 2.0 * rng.next());
     let b = SMatrix::<f64, N, K>::from_fn(|_, _| rng.next());
     let e = b * b.transpose();
@@ -64,14 +96,25 @@ where
         let s = care::<N, M>(&a, &e, &q, None).unwrap();
         assert!(s.residual <= RESIDUAL_TOL, "N={N}: residual {}", s.residual);
         assert!(s.abscissa < 0.0);
-        assert!(s.p.cholesky().is_some(), "stabilising solution is positive definite");
+        assert!(
+            s.p.cholesky().is_some(),
+            "stabilising solution is positive definite"
+        );
         // Independent: unpolished sign function, and Newton–Kleinman from Bass' gain.
         let ps = care_sign::<N, M>(&a, &e, &q).unwrap();
         let p0 = bass_initial(&a, &e).unwrap();
         let (pn, res, _) = care_newton(&a, &e, &q, &p0, 80).unwrap();
         assert!(res <= RESIDUAL_TOL, "N={N}: Newton residual {res}");
-        assert!(rel(&ps, &pn) < 1e-7, "N={N}: sign vs Newton {}", rel(&ps, &pn));
-        assert!(rel(&s.p, &pn) < 1e-9, "N={N}: solver vs Newton {}", rel(&s.p, &pn));
+        assert!(
+            rel(&ps, &pn) < 1e-7,
+            "N={N}: sign vs Newton {}",
+            rel(&ps, &pn)
+        );
+        assert!(
+            rel(&s.p, &pn) < 1e-9,
+            "N={N}: solver vs Newton {}",
+            rel(&s.p, &pn)
+        );
         // A warm start from a neighbour converges to the same solution.
         let w = care::<N, M>(&(a * 1.001), &e, &q, Some(&s.p)).unwrap();
         let cold = care::<N, M>(&(a * 1.001), &e, &q, None).unwrap();
@@ -99,16 +142,31 @@ fn unstabilisable_and_non_finite_are_typed_errors() {
     let a = SMatrix::<f64, 2, 2>::new(1.0, 0.0, 0.0, -1.0);
     let e = SMatrix::<f64, 2, 2>::new(0.0, 0.0, 0.0, 1.0);
     let q = SMatrix::<f64, 2, 2>::identity();
-    assert_eq!(care::<2, 4>(&a, &e, &q, None).unwrap_err(), CareError::NotStabilisable);
+    assert_eq!(
+        care::<2, 4>(&a, &e, &q, None).unwrap_err(),
+        CareError::NotStabilisable
+    );
     // The same with a (useless) warm start.
-    assert_eq!(care::<2, 4>(&a, &e, &q, Some(&q)).unwrap_err(), CareError::NotStabilisable);
+    assert_eq!(
+        care::<2, 4>(&a, &e, &q, Some(&q)).unwrap_err(),
+        CareError::NotStabilisable
+    );
     // No input at all on an oscillator (eigenvalues on the imaginary axis).
     let osc = SMatrix::<f64, 2, 2>::new(0.0, 1.0, -1.0, 0.0);
-    assert_eq!(care::<2, 4>(&osc, &SMatrix::zeros(), &q, None).unwrap_err(), CareError::NotStabilisable);
+    assert_eq!(
+        care::<2, 4>(&osc, &SMatrix::zeros(), &q, None).unwrap_err(),
+        CareError::NotStabilisable
+    );
     let mut bad = a;
     bad[(0, 1)] = f64::NAN;
-    assert_eq!(care::<2, 4>(&bad, &e, &q, None).unwrap_err(), CareError::NotFinite);
+    assert_eq!(
+        care::<2, 4>(&bad, &e, &q, None).unwrap_err(),
+        CareError::NotFinite
+    );
     let mut inf = q;
     inf[(1, 1)] = f64::INFINITY;
-    assert_eq!(care::<2, 4>(&a, &e, &inf, None).unwrap_err(), CareError::NotFinite);
+    assert_eq!(
+        care::<2, 4>(&a, &e, &inf, None).unwrap_err(),
+        CareError::NotFinite
+    );
 }

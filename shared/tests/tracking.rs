@@ -79,4 +79,3 @@ fn lockstep_repeats_bit_for_bit() {
         assert_eq!((x.t, x.q, x.qd, x.tau), (y.t, y.q, y.qd, y.tau));
     }
 }
-

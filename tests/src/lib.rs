@@ -22,7 +22,8 @@ pub fn bin(name: &str) -> PathBuf {
     if !path.exists() {
         let release = dir.file_name().is_some_and(|p| p == "release");
         let mut cmd = Command::new(env!("CARGO"));
-        cmd.current_dir(root()).args(["build", "--bins", "--workspace"]);
+        cmd.current_dir(root())
+            .args(["build", "--bins", "--workspace"]);
         if release {
             cmd.arg("--release");
         }

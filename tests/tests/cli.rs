@@ -27,8 +27,15 @@ fn in_process_sim_writes_trajectory_and_summary() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
-    assert!(stdout.contains("rms err [deg]") && stdout.contains("median"), "{stdout}");
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("rms err [deg]") && stdout.contains("median"),
+        "{stdout}"
+    );
     let csv = std::fs::read_to_string(run.join("trajectory.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(
@@ -42,7 +49,9 @@ fn in_process_sim_writes_trajectory_and_summary() {
     assert_eq!(rows[0][0], 0.0);
     assert!((rows[2000][0] - 2.0).abs() < 1e-12);
     // z is the sine and zd its rate, in SI.
-    assert!((rows[1000][7] - 1f64.sin()).abs() < 1e-12 && (rows[1000][10] - 1f64.cos()).abs() < 1e-12);
+    assert!(
+        (rows[1000][7] - 1f64.sin()).abs() < 1e-12 && (rows[1000][10] - 1f64.cos()).abs() < 1e-12
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["joints"].as_array().unwrap().len(), 3);
@@ -58,31 +67,52 @@ fn in_process_sim_writes_trajectory_and_summary() {
         .output()
         .unwrap();
     assert!(o.status.success());
-    assert_eq!(csv, std::fs::read_to_string(again.join("trajectory.csv")).unwrap());
+    assert_eq!(
+        csv,
+        std::fs::read_to_string(again.join("trajectory.csv")).unwrap()
+    );
 }
 
 #[test]
 fn configuration_errors_exit_2_naming_the_key() {
     let dir = scratch("badcfg");
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[run]\nperoid = 0.001\n").unwrap();
-    let o = hand().args(["sim", "--in-process", "--config"]).arg(&bad).output().unwrap();
+    std::fs::write(
+        &bad,
+        "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[run]\nperoid = 0.001\n",
+    )
+    .unwrap();
+    let o = hand()
+        .args(["sim", "--in-process", "--config"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml") && err.contains("peroid"), "{err}");
 
-    let o = hand().args(["validate", "/nonexistent/x.toml"]).output().unwrap();
+    let o = hand()
+        .args(["validate", "/nonexistent/x.toml"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/x.toml"));
 
-    std::fs::write(&bad, "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[run]\nperiod = -1\n").unwrap();
+    std::fs::write(
+        &bad,
+        "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[run]\nperiod = -1\n",
+    )
+    .unwrap();
     let o = hand().arg("validate").arg(&bad).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("run.period"));
 
     let o = hand().args(["sim", "--no-such-flag"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
-    let o = hand().args(["sim", "--in-process", "--variant", "fancy"]).output().unwrap();
+    let o = hand()
+        .args(["sim", "--in-process", "--variant", "fancy"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
 
@@ -91,7 +121,12 @@ fn validate_accepts_every_shipped_configuration() {
     for entry in std::fs::read_dir(root().join("configs")).unwrap() {
         let path = entry.unwrap().path();
         let o = hand().arg("validate").arg(&path).output().unwrap();
-        assert!(o.status.success(), "{}: {}", path.display(), String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            path.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(String::from_utf8_lossy(&o.stdout).contains("valid"));
     }
 }

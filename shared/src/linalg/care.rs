@@ -73,15 +73,37 @@ fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     (p + p.transpose()) * 0.5
 }
 
+/// A Lyapunov solve A X + X Aᵀ + C = 0 with an optional guess of X.
+pub type LyapSolve<'a, const N: usize> = dyn FnMut(
+        &SMatrix<f64, N, N>,
+        &SMatrix<f64, N, N>,
+        Option<&SMatrix<f64, N, N>>,
+    ) -> Result<SMatrix<f64, N, N>, Singular>
+    + 'a;
+
 /// Newton–Kleinman from `p0` (A − E p0 must be Hurwitz for convergence): iterate until the
-/// relative residual is below [`NEWTON_TARGET`], stops improving, or `max_iter` is reached. Returns P, its residual and the
-/// iterations taken; the caller judges the result.
+/// relative residual is below [`NEWTON_TARGET`], stops improving, or `max_iter` is reached.
+/// Returns P, its residual and the iterations taken; the caller judges the result.
 pub fn care_newton<const N: usize>(
     a: &SMatrix<f64, N, N>,
     e: &SMatrix<f64, N, N>,
     q: &SMatrix<f64, N, N>,
     p0: &SMatrix<f64, N, N>,
     max_iter: u32,
+) -> Result<(SMatrix<f64, N, N>, f64, u32), CareError> {
+    newton_with(a, e, q, p0, max_iter, &mut |a, c, _| lyap(a, c), false)
+}
+
+/// Newton–Kleinman with a given Lyapunov solver; with `refine` each inner solve is offered the
+/// current iterate as its guess.
+pub fn newton_with<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    e: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+    p0: &SMatrix<f64, N, N>,
+    max_iter: u32,
+    solve: &mut LyapSolve<N>,
+    refine: bool,
 ) -> Result<(SMatrix<f64, N, N>, f64, u32), CareError> {
     let mut p = *p0;
     let mut res = care_residual(a, e, q, &p);
@@ -92,7 +114,7 @@ pub fn care_newton<const N: usize>(
         }
         let ak = a - e * p;
         let c = q + p * e * p;
-        let next = match lyap(&ak.transpose(), &c) {
+        let next = match solve(&ak.transpose(), &c, refine.then_some(&p)) {
             Ok(x) => symmetrize(&x),
             Err(Singular) => break,
         };
@@ -201,6 +223,21 @@ pub fn care<const N: usize, const M: usize>(
 where
     SMatrix<f64, N, N>: Spectrum,
 {
+    care_with::<N, M>(a, e, q, warm, &mut |a, c, _| lyap(a, c))
+}
+
+/// [`care`] with a given Lyapunov solver (the controller passes one that keeps its
+/// factorisation from period to period, see [`super::lyap::LyapCache`]).
+pub fn care_with<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    e: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+    warm: Option<&SMatrix<f64, N, N>>,
+    solve: &mut LyapSolve<N>,
+) -> Result<CareSolution<N>, CareError>
+where
+    SMatrix<f64, N, N>: Spectrum,
+{
     if !(finite(a) && finite(e) && finite(q)) {
         return Err(CareError::NotFinite);
     }
@@ -213,7 +250,7 @@ where
         }
     };
     if let Some(p0) = warm {
-        if let Ok((p, res, it)) = care_newton(a, e, q, p0, 4) {
+        if let Ok((p, res, it)) = newton_with(a, e, q, p0, 4, solve, true) {
             if let Some(abscissa) = accept(&p, res) {
                 return Ok(CareSolution {
                     p,
@@ -226,7 +263,7 @@ where
         }
     }
     let p0 = care_sign::<N, M>(a, e, q)?;
-    let (p, res, it) = care_newton(a, e, q, &p0, 30)?;
+    let (p, res, it) = newton_with(a, e, q, &p0, 30, solve, false)?;
     match accept(&p, res) {
         Some(abscissa) => Ok(CareSolution {
             p,

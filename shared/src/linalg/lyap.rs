@@ -1,10 +1,11 @@
 //! Algebraic Lyapunov equation A X + X Aᵀ + C = 0 for symmetric C and X.
 //!
 //! The symmetric unknowns (N(N+1)/2 of them, at most 36 for the 8-state model) form one
-//! Kronecker system, solved by the fixed-size LU with partial pivoting on the stack. For the sizes of a
-//! finger this is as fast as Bartels–Stewart and has no Schur form to get wrong.
+//! Kronecker system, solved by LU with partial pivoting on the stack. For the sizes of a finger
+//! this is as fast as Bartels–Stewart and has no Schur form to get wrong; [`LyapCache`] keeps the
+//! factors for the next, nearby operator.
 
-use super::lu::{solve, Singular};
+use super::lu::{lu_factor, lu_solve, Singular};
 use nalgebra::{SMatrix, SVector};
 
 #[inline]
@@ -40,9 +41,12 @@ fn lyap_in<const N: usize, const M: usize>(
     a: &SMatrix<f64, N, N>,
     c: &SMatrix<f64, N, N>,
 ) -> Result<SMatrix<f64, N, N>, Singular> {
-    debug_assert!(M == N * (N + 1) / 2);
+    let mut cache = LyapCache::<N, M>::new();
+    cache.solve(a, c, None)
+}
+
+fn kronecker<const N: usize, const M: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, M, M> {
     let mut k = SMatrix::<f64, M, M>::zeros();
-    let mut rhs = SVector::<f64, M>::zeros();
     for i in 0..N {
         for j in i..N {
             let r = sym_index(N, i, j);
@@ -51,19 +55,130 @@ fn lyap_in<const N: usize, const M: usize>(
                 k[(r, sym_index(N, q, j))] += a[(i, q)];
                 k[(r, sym_index(N, i, q))] += a[(j, q)];
             }
-            rhs[r] = -0.5 * (c[(i, j)] + c[(j, i)]);
         }
     }
-    let sol = solve(&k, &rhs)?;
+    k
+}
+
+fn pack<const N: usize, const M: usize>(x: &SMatrix<f64, N, N>) -> SVector<f64, M> {
+    let mut v = SVector::<f64, M>::zeros();
+    for i in 0..N {
+        for j in i..N {
+            v[sym_index(N, i, j)] = 0.5 * (x[(i, j)] + x[(j, i)]);
+        }
+    }
+    v
+}
+
+fn unpack<const N: usize, const M: usize>(v: &SVector<f64, M>) -> SMatrix<f64, N, N> {
     let mut x = SMatrix::<f64, N, N>::zeros();
     for i in 0..N {
         for j in i..N {
-            let v = sol[sym_index(N, i, j)];
-            x[(i, j)] = v;
-            x[(j, i)] = v;
+            let e = v[sym_index(N, i, j)];
+            x[(i, j)] = e;
+            x[(j, i)] = e;
         }
     }
-    Ok(x)
+    x
+}
+
+/// Relative residual a refined solution must reach (a direct solve gets close to rounding).
+pub const REFINE_TOL: f64 = 1e-13;
+
+/// A Lyapunov solver for an operator that changes slowly from call to call (the controller's,
+/// period after period). It keeps the LU factors of the last Kronecker matrix it built and
+/// answers a nearby problem by iterative refinement from a guess with those factors; when
+/// refinement does not reach [`REFINE_TOL`] in a few sweeps it refactors for the new operator.
+/// Either way the returned X meets the tolerance or is a direct solve.
+#[derive(Debug, Clone)]
+pub struct LyapCache<const N: usize, const M: usize> {
+    lu: SMatrix<f64, M, M>,
+    piv: [usize; M],
+    valid: bool,
+    /// Factorisations performed (for diagnostics and tests).
+    pub factorisations: u64,
+}
+
+impl<const N: usize, const M: usize> Default for LyapCache<N, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const M: usize> LyapCache<N, M> {
+    pub fn new() -> Self {
+        debug_assert!(M == N * (N + 1) / 2, "M must be N(N+1)/2");
+        LyapCache {
+            lu: SMatrix::zeros(),
+            piv: [0; M],
+            valid: false,
+            factorisations: 0,
+        }
+    }
+
+    /// Forget the factorisation.
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+    }
+
+    fn residual(
+        a: &SMatrix<f64, N, N>,
+        c: &SMatrix<f64, N, N>,
+        x: &SMatrix<f64, N, N>,
+    ) -> (SMatrix<f64, N, N>, f64) {
+        let ax = a * x;
+        let r = ax + ax.transpose() + c;
+        let scale = 2.0 * ax.norm() + c.norm();
+        (
+            r,
+            if scale > 0.0 {
+                r.norm() / scale
+            } else {
+                r.norm()
+            },
+        )
+    }
+
+    /// Solve A X + X Aᵀ + C = 0, refining `guess` with the kept factors when there are any.
+    pub fn solve(
+        &mut self,
+        a: &SMatrix<f64, N, N>,
+        c: &SMatrix<f64, N, N>,
+        guess: Option<&SMatrix<f64, N, N>>,
+    ) -> Result<SMatrix<f64, N, N>, Singular> {
+        if let (true, Some(g)) = (self.valid, guess) {
+            let mut x = *g;
+            // Up to four corrections, each checked.
+            for sweep in 0..5 {
+                let (r, rel) = Self::residual(a, c, &x);
+                if rel <= REFINE_TOL {
+                    return Ok(x);
+                }
+                if sweep == 4 || !rel.is_finite() {
+                    break;
+                }
+                let mut d = pack::<N, M>(&r);
+                lu_solve(self.lu.as_slice(), M, M, &self.piv, d.as_mut_slice());
+                x -= unpack::<N, M>(&d);
+            }
+        }
+        let mut lu = kronecker::<N, M>(a);
+        let mut piv = [0usize; M];
+        self.valid = false;
+        lu_factor(lu.as_mut_slice(), M, M, &mut piv)?;
+        self.lu = lu;
+        self.piv = piv;
+        self.valid = true;
+        self.factorisations += 1;
+        let mut rhs = -pack::<N, M>(c);
+        lu_solve(self.lu.as_slice(), M, M, &self.piv, rhs.as_mut_slice());
+        let x = unpack::<N, M>(&rhs);
+        if x.iter().all(|v| v.is_finite()) {
+            Ok(x)
+        } else {
+            Err(Singular)
+        }
+    }
 }
 
 #[cfg(test)]
@@ -97,6 +212,27 @@ mod tests {
         }
         let err = (sum - x).norm() / x.norm();
         assert!(err < 1e-6, "integral differs by {err}");
+    }
+
+    #[test]
+    fn cache_refines_nearby_problems_without_refactoring() {
+        let a = Matrix3::new(-2.0, 1.0, 0.0, 0.3, -4.0, 2.0, 0.0, -1.0, -0.5);
+        let c = Matrix3::new(2.0, 0.5, 0.1, 0.5, 1.0, 0.0, 0.1, 0.0, 3.0);
+        let mut cache = LyapCache::<3, 6>::new();
+        let x0 = cache.solve(&a, &c, None).unwrap();
+        assert_eq!(cache.factorisations, 1);
+        let a1 = a * 1.001;
+        let x1 = cache.solve(&a1, &c, Some(&x0)).unwrap();
+        assert_eq!(
+            cache.factorisations, 1,
+            "refinement, not a new factorisation"
+        );
+        let direct = lyap(&a1, &c).unwrap();
+        assert!((x1 - direct).norm() <= 1e-12 * direct.norm());
+        // A far-away operator falls back to factorising.
+        let x2 = cache.solve(&(a * 3.0), &c, Some(&x1)).unwrap();
+        assert_eq!(cache.factorisations, 2);
+        assert!((x2 - lyap(&(a * 3.0), &c).unwrap()).norm() <= 1e-12 * x2.norm());
     }
 
     #[test]

@@ -80,11 +80,23 @@ impl<const N: usize> Horizon<N> {
         f: &SMatrix<f64, N, N>,
         tau: f64,
     ) -> Result<Self, SdreError> {
+        let d = lyap(acl, &(-e)).map_err(|_| SdreError::Lyapunov)?;
+        Self::with_d(acl, pss, f, tau, &d)
+    }
+
+    /// As [`Horizon::new`] with D (the solution of Acl D + D Aclᵀ = E) already known.
+    pub fn with_d(
+        acl: &SMatrix<f64, N, N>,
+        pss: &SMatrix<f64, N, N>,
+        f: &SMatrix<f64, N, N>,
+        tau: f64,
+        d: &SMatrix<f64, N, N>,
+    ) -> Result<Self, SdreError> {
         if !(tau.is_finite() && tau >= 0.0) {
             return Err(SdreError::NotFinite("horizon"));
         }
         let bal = Balanced::new(acl)?;
-        let d = sym(&lyap(acl, &(-e)).map_err(|_| SdreError::Lyapunov)?);
+        let d = sym(d);
         let phi = bal.exp(tau)?;
         let id = SMatrix::<f64, N, N>::identity();
         let w = f - pss;

@@ -7,7 +7,9 @@ use nalgebra::{SMatrix, SVector};
 use super::horizon::Horizon;
 use super::preview::{preview_integrals, state_point};
 use super::{SdreError, Variant};
-use crate::linalg::{care, inverse, Spectrum};
+use crate::linalg::care::care_with;
+use crate::linalg::lyap::LyapCache;
+use crate::linalg::{inverse, Spectrum};
 use crate::model::{Dynamics, Finger, MAX_JOINTS};
 use crate::reference::RefPoint;
 
@@ -76,9 +78,10 @@ pub struct StepOutput {
     pub diagnostics: Diagnostics,
 }
 
-/// The tracker for J joints, N = 2J states, M = 4J (Hamiltonian size).
+/// The tracker for J joints, N = 2J states, M = 4J (Hamiltonian size), K = N(N+1)/2 (unknowns
+/// of a symmetric Lyapunov equation).
 #[derive(Debug, Clone)]
-pub struct Tracker<const J: usize, const N: usize, const M: usize> {
+pub struct Tracker<const J: usize, const N: usize, const M: usize, const K: usize> {
     dynamics: Dynamics<J>,
     variant: Variant,
     tf: f64,
@@ -88,10 +91,29 @@ pub struct Tracker<const J: usize, const N: usize, const M: usize> {
     /// The last steady-state solutions (newest first, `history` of them valid), for an
     /// extrapolated warm start.
     warm: [SMatrix<f64, N, N>; 3],
+    /// The last D solutions, likewise.
+    warm_d: [SMatrix<f64, N, N>; 3],
     history: usize,
+    /// Lyapunov factorisations kept from period to period: Newton–Kleinman's and D's.
+    lyap_newton: LyapCache<N, K>,
+    lyap_d: LyapCache<N, K>,
 }
 
-impl<const J: usize, const N: usize, const M: usize> Tracker<J, N, M>
+/// Quadratic extrapolation from the newest three values (fewer when fewer are known).
+fn extrapolate<const N: usize>(
+    h: &[SMatrix<f64, N, N>; 3],
+    known: usize,
+) -> Option<SMatrix<f64, N, N>> {
+    let [p1, p2, p3] = h;
+    match known {
+        0 => None,
+        1 => Some(*p1),
+        2 => Some(p1 * 2.0 - p2),
+        _ => Some(p1 * 3.0 - p2 * 3.0 + p3),
+    }
+}
+
+impl<const J: usize, const N: usize, const M: usize, const K: usize> Tracker<J, N, M, K>
 where
     SMatrix<f64, N, N>: Spectrum,
 {
@@ -114,13 +136,23 @@ where
             r_inv: SVector::from_fn(|i, _| scale / weights.r[i]),
             f: SVector::from_fn(|i, _| weights.f[i] / scale),
             warm: [SMatrix::zeros(); 3],
+            warm_d: [SMatrix::zeros(); 3],
             history: 0,
+            lyap_newton: LyapCache::new(),
+            lyap_d: LyapCache::new(),
         }
+    }
+
+    /// Lyapunov factorisations so far (Newton–Kleinman's, D's); the rest were refinements.
+    pub fn factorisations(&self) -> (u64, u64) {
+        (self.lyap_newton.factorisations, self.lyap_d.factorisations)
     }
 
     /// Forget the warm start (a new run).
     pub fn reset(&mut self) {
         self.history = 0;
+        self.lyap_newton.invalidate();
+        self.lyap_d.invalidate();
     }
 
     /// The SDC pair at a state: A(x), B(x), E = B R⁻¹ Bᵀ, and G(q).
@@ -181,16 +213,14 @@ where
         // Warm start: the last solutions extrapolated quadratically (the state moves smoothly
         // from period to period, so one Newton–Kleinman iteration then reaches rounding level);
         // a poor guess only costs the cold solve.
-        let [p1, p2, p3] = &self.warm;
-        let guess = match self.history {
-            0 => None,
-            1 => Some(*p1),
-            2 => Some(p1 * 2.0 - p2),
-            _ => Some(p1 * 3.0 - p2 * 3.0 + p3),
-        };
-        let sol = care::<N, M>(&a, &e, &qm, guess.as_ref())?;
-        self.history = if sol.cold_start { 1 } else { (self.history + 1).min(3) };
-        self.warm = [sol.p, *p1, *p2];
+        let guess = extrapolate(&self.warm, self.history);
+        let cache = &mut self.lyap_newton;
+        let sol = care_with::<N, M>(&a, &e, &qm, guess.as_ref(), &mut |a, c, g| {
+            cache.solve(a, c, g)
+        })?;
+        let known = if sol.cold_start { 0 } else { self.history };
+        let [p1, p2, _] = self.warm;
+        self.warm = [sol.p, p1, p2];
         let pss = sol.p;
         let acl = a - e * pss;
         if sol.abscissa >= 0.0 {
@@ -202,6 +232,7 @@ where
             x[2 * k + 1] = qd[k];
         }
         let (p, g) = if self.variant == Variant::Infinite {
+            self.history = (known + 1).min(3);
             let (z, _) = state_point::<N>(input.z);
             let qz = self.q.component_mul(&z);
             let gss =
@@ -210,7 +241,15 @@ where
         } else {
             let tau = (self.tf - input.t).max(0.0);
             let fm = SMatrix::<f64, N, N>::from_diagonal(&self.f);
-            let hz = Horizon::new(&acl, &e, &pss, &fm, tau)?;
+            let d_guess = extrapolate(&self.warm_d, known);
+            let d = self
+                .lyap_d
+                .solve(&acl, &(-e), d_guess.as_ref())
+                .map_err(|_| SdreError::Lyapunov)?;
+            let [d1, d2, _] = self.warm_d;
+            self.warm_d = [d, d1, d2];
+            self.history = (known + 1).min(3);
+            let hz = Horizon::with_d(&acl, &pss, &fm, tau, &d)?;
             let (z, _) = state_point::<N>(input.z);
             let (zf, _) = state_point::<N>(input.z_final);
             let qz = self.q.component_mul(&z);
@@ -251,10 +290,10 @@ where
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)]
 pub enum AnyTracker {
-    J1(Tracker<1, 2, 4>),
-    J2(Tracker<2, 4, 8>),
-    J3(Tracker<3, 6, 12>),
-    J4(Tracker<4, 8, 16>),
+    J1(Tracker<1, 2, 4, 3>),
+    J2(Tracker<2, 4, 8, 10>),
+    J3(Tracker<3, 6, 12, 21>),
+    J4(Tracker<4, 8, 16, 36>),
 }
 
 macro_rules! each {

@@ -26,19 +26,32 @@ pub struct Frozen<const N: usize> {
 }
 
 pub fn thumb_at(q: [f64; 2], qd: [f64; 2]) -> Frozen<4> {
-    let t = Tracker::<2, 4, 8>::new(&Finger::thumb(), &Weights::thesis_thumb(), Variant::Exact, 10.0);
+    let t = Tracker::<2, 4, 8, 10>::new(
+        &Finger::thumb(),
+        &Weights::thesis_thumb(),
+        Variant::Exact,
+        10.0,
+    );
     let (a, _, e, _) = t.sdc(&q.into(), &qd.into()).unwrap();
     let (qw, _, fw) = t.scaled_weights();
     Frozen { a, e, q: qw, f: fw }
 }
 
 pub fn index_at(q: [f64; 3], qd: [f64; 3]) -> Frozen<6> {
-    let t = Tracker::<3, 6, 12>::new(&Finger::index(), &Weights::thesis_index(), Variant::Exact, 10.0);
+    let t = Tracker::<3, 6, 12, 21>::new(
+        &Finger::index(),
+        &Weights::thesis_index(),
+        Variant::Exact,
+        10.0,
+    );
     let (a, _, e, _) = t.sdc(&q.into(), &qd.into()).unwrap();
     let (qw, _, fw) = t.scaled_weights();
     Frozen { a, e, q: qw, f: fw }
 }
 
-pub fn rel<const R: usize, const C: usize>(x: &SMatrix<f64, R, C>, reference: &SMatrix<f64, R, C>) -> f64 {
+pub fn rel<const R: usize, const C: usize>(
+    x: &SMatrix<f64, R, C>,
+    reference: &SMatrix<f64, R, C>,
+) -> f64 {
     (x - reference).norm() / reference.norm().max(1e-300)
 }
