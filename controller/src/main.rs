@@ -1,6 +1,8 @@
-//! controller: not built yet (the process set comes with its own issue).
+//! controller: one process of the simulated set. The logic is `shared::procs::controller`.
 
 fn main() {
-    eprintln!("controller: not built yet; use `hand sim --in-process` for now");
-    std::process::exit(2);
+    std::process::exit(shared::procs::cli::main(
+        "controller",
+        shared::procs::controller::run,
+    ));
 }

@@ -61,7 +61,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Validate { config } => {
             let cfg = shared::config::load(&config).map_err(usage)?;
             println!("{}: valid", config.display());
-            println!("{}", crate::sim_cmd::describe(&cfg));
+            println!("{}", crate::sim_cmd::describe_config(&cfg));
             Ok(())
         }
         Command::Sim(args) => crate::sim_cmd::sim(args),

@@ -2,5 +2,7 @@
 
 pub mod cli;
 pub mod failure;
+pub mod recorder;
 pub mod sim_cmd;
+pub mod supervise;
 pub mod timestamp;

@@ -1,25 +1,40 @@
-//! `hand sim`.
+//! `hand sim`: the simulated finger, as a process set over iceoryx2 (default) or in-process.
 
-use std::io::Write;
-use std::path::PathBuf;
-use std::time::Instant;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
-use anyhow::Context;
+use anyhow::{anyhow, Context};
 use clap::Args;
-use shared::config::{self, Config};
+use serde::Serialize;
+use shared::config::{self, Config, Mode, Wake};
+use shared::ipc::Bus;
 use shared::sdre::Variant;
-use shared::summary::{summarise, RunLabel};
+use shared::sim::Row;
+use shared::summary::{summarise, RunLabel, Summary};
 
 use crate::failure::{runtime, usage, Failure};
+use crate::recorder::{Recorder, StreamStats};
+use crate::supervise::{describe, ProcessSet};
 
 #[derive(Debug, Args)]
 pub struct SimArgs {
     /// Configuration file (default: the built-in thumb-sine-preview).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Run reference, controller and plant in this one process.
+    /// Run reference, controller and plant in this one process (the offline design loop).
     #[arg(long)]
     pub in_process: bool,
+    /// lockstep | realtime (overrides `ipc.mode`).
+    #[arg(long, value_parser = parse_mode)]
+    pub mode: Option<Mode>,
+    /// event | spin (overrides `ipc.wake`).
+    #[arg(long, value_parser = parse_wake)]
+    pub wake: Option<Wake>,
+    /// Service name prefix (overrides `ipc.prefix`).
+    #[arg(long)]
+    pub prefix: Option<String>,
     /// Output directory (default: runs/<name>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -41,10 +56,26 @@ fn parse_variant(s: &str) -> Result<Variant, String> {
         })
 }
 
+fn parse_mode(s: &str) -> Result<Mode, String> {
+    match s {
+        "lockstep" => Ok(Mode::Lockstep),
+        "realtime" => Ok(Mode::Realtime),
+        _ => Err(format!("unknown mode `{s}`; expected lockstep or realtime")),
+    }
+}
+
+fn parse_wake(s: &str) -> Result<Wake, String> {
+    match s {
+        "event" => Ok(Wake::Event),
+        "spin" => Ok(Wake::Spin),
+        _ => Err(format!("unknown wake-up `{s}`; expected event or spin")),
+    }
+}
+
 /// One paragraph describing a configuration.
-pub fn describe(cfg: &Config) -> String {
+pub fn describe_config(cfg: &Config) -> String {
     format!(
-        "{}: {} finger ({} joints), {} reference, variant {}, period {} s, duration {} s ({} periods), preview {} points × {} s",
+        "{}: {} finger ({} joints), {} reference, variant {}, period {} s, duration {} s ({} periods), preview {} points × {} s, {} mode",
         cfg.name,
         cfg.finger_name,
         cfg.joints(),
@@ -54,11 +85,13 @@ pub fn describe(cfg: &Config) -> String {
         cfg.duration,
         cfg.steps(),
         cfg.preview_points,
-        cfg.preview_spacing
+        cfg.preview_spacing,
+        cfg.mode.name()
     )
 }
 
-pub fn sim(args: SimArgs) -> Result<(), Failure> {
+/// The configuration with the command line's overrides, recorded as used.
+fn resolve(args: &SimArgs) -> Result<Config, Failure> {
     let mut cfg = match &args.config {
         Some(p) => config::load(p).map_err(usage)?,
         None => config::builtin_default(),
@@ -69,18 +102,103 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
         cfg.source.controller.variant = Some(v);
         cfg.source.name = Some(cfg.name.clone());
     }
-    if !args.in_process {
-        return Err(usage(anyhow::anyhow!(
-            "the multi-process simulation is not built yet; add --in-process"
-        )));
+    if let Some(m) = args.mode {
+        cfg.mode = m;
+        cfg.source.ipc.mode = Some(m);
     }
+    if let Some(w) = args.wake {
+        cfg.wake = w;
+        cfg.source.ipc.wake = Some(w);
+    }
+    if let Some(p) = &args.prefix {
+        config::check_name(Path::new("--prefix"), "--prefix", p).map_err(usage)?;
+        cfg.prefix = p.clone();
+        cfg.source.ipc.prefix = Some(p.clone());
+    }
+    Ok(cfg)
+}
+
+/// The summary of a run, as printed and as `summary.json`.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// `in-process`, `lockstep` or `realtime`.
+    pub mode: String,
+    pub wall_time_s: f64,
+    /// Per stream (process runs only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub streams: Vec<StreamStats>,
+    /// Periods missing a reference, state or command sample (process runs only).
+    pub missing_periods: usize,
+    pub failed_steps: usize,
+}
+
+impl Report {
+    fn print(&self) {
+        print!("{}", self.summary.table());
+        if !self.streams.is_empty() {
+            println!("stream                          sent  received  lost  lost by consumer  deadline misses");
+            for s in &self.streams {
+                println!(
+                    "{:<28} {:>7} {:>9} {:>5} {:>17} {:>16}",
+                    s.stream, s.sent, s.received, s.lost, s.lost_by_consumer, s.deadline_misses
+                );
+            }
+        }
+        if self.missing_periods > 0 {
+            println!(
+                "{} periods lack a sample and are not in trajectory.csv",
+                self.missing_periods
+            );
+        }
+        println!("wall time {:.3} s ({})", self.wall_time_s, self.mode);
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+pub fn sim(args: SimArgs) -> Result<(), Failure> {
+    let cfg = resolve(&args)?;
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", cfg.name, crate::timestamp::now_utc()))
     });
-    println!("{}", describe(&cfg));
+    println!("{}", describe_config(&cfg));
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating the output directory {}", out.display()))
+        .map_err(runtime)?;
+    if args.in_process {
+        in_process(&cfg, &out)
+    } else {
+        processes(&cfg, &out)
+    }
+}
+
+fn label(cfg: &Config) -> RunLabel<'_> {
+    RunLabel {
+        name: &cfg.name,
+        finger: &cfg.finger_name,
+        reference: &cfg.reference_name,
+        variant: cfg.variant.name(),
+    }
+}
+
+fn write(cfg: &Config, out: &Path, rows: &[Row], report: &Report) -> Result<(), Failure> {
+    shared::record::write_run(out, &cfg.source, rows, cfg.joints(), &report.summary)
+        .with_context(|| format!("writing the run to {}", out.display()))
+        .map_err(runtime)?;
+    // summary.json carries the whole report.
+    let path = out.join("summary.json");
+    let json = serde_json::to_string_pretty(report).map_err(runtime)?;
+    std::fs::write(&path, json + "\n")
+        .with_context(|| format!("writing {}", path.display()))
+        .map_err(runtime)
+}
+
+fn in_process(cfg: &Config, out: &Path) -> Result<(), Failure> {
     let started = Instant::now();
     let show = cfg.duration > 1.0;
-    let rows = shared::sim::run_in_process(&cfg, |done, total| {
+    let rows = shared::sim::run_in_process(cfg, |done, total| {
         if show && (done % 5_000 == 0 || done == total) {
             eprint!("\r  simulated {done}/{total} periods");
             let _ = std::io::stderr().flush();
@@ -90,22 +208,177 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
         eprintln!();
     }
     let rows = rows.map_err(runtime)?;
-    let wall = started.elapsed();
-    let label = RunLabel {
-        name: &cfg.name,
-        finger: &cfg.finger_name,
-        reference: &cfg.reference_name,
-        variant: cfg.variant.name(),
+    let report = Report {
+        summary: summarise(&label(cfg), &rows, cfg.joints()),
+        mode: "in-process".into(),
+        wall_time_s: started.elapsed().as_secs_f64(),
+        streams: Vec::new(),
+        missing_periods: 0,
+        failed_steps: 0,
     };
-    let summary = summarise(&label, &rows, cfg.joints());
-    print!("{}", summary.table());
-    println!("wall time {:.3} s (in-process)", wall.as_secs_f64());
-    shared::record::write_run(&out, &cfg.source, &rows, cfg.joints(), &summary)
-        .with_context(|| format!("writing the run to {}", out.display()))
-        .map_err(runtime)?;
+    report.print();
+    write(cfg, out, &rows, &report)?;
     println!(
         "wrote {}/{{config.toml,trajectory.csv,summary.json}}",
         out.display()
     );
     Ok(())
+}
+
+/// How a process run ended.
+enum End {
+    Complete,
+    Interrupted,
+    ChildDied(&'static str, std::process::ExitStatus),
+    Stalled(f64),
+}
+
+fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
+    let cfg_path = out.join("config.toml");
+    let text = toml::to_string_pretty(&cfg.source).map_err(runtime)?;
+    std::fs::write(&cfg_path, text)
+        .with_context(|| format!("writing {}", cfg_path.display()))
+        .map_err(runtime)?;
+    let bus = Bus {
+        prefix: cfg.prefix.clone(),
+        finger: cfg.finger_name.clone(),
+        lossless: cfg.mode == Mode::Lockstep,
+    };
+    let periods = cfg.steps() + 1;
+    let mut recorder = Recorder::open(&bus, periods).map_err(runtime)?;
+    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
+        .context("installing the signal handler")
+        .map_err(runtime)?;
+    let common = vec![
+        "--config".to_string(),
+        cfg_path.display().to_string(),
+        "--prefix".to_string(),
+        cfg.prefix.clone(),
+        "--mode".to_string(),
+        cfg.mode.name().to_string(),
+        "--wake".to_string(),
+        match cfg.wake {
+            Wake::Event => "event".to_string(),
+            Wake::Spin => "spin".to_string(),
+        },
+    ];
+    let started = Instant::now();
+    let mut set = ProcessSet::spawn(&[
+        ("plant-sim", common.clone()),
+        ("controller", common.clone()),
+        ("reference-gen", common.clone()),
+    ])
+    .map_err(runtime)?;
+    let last = cfg.steps() as u64;
+    let show = cfg.duration > 1.0 && std::io::stderr().is_terminal();
+    let mut last_progress = Instant::now();
+    let mut last_activity = Instant::now();
+    let mut seen = 0usize;
+    let stall_after = cfg.peer_timeout + 5.0 + 20.0 * cfg.period;
+    let end = loop {
+        if let Err(e) = recorder.poll(Duration::from_millis(10)) {
+            set.stop(Duration::from_millis(700));
+            return Err(runtime(e));
+        }
+        let total = recorder.cmd_rows.len() + recorder.state_rows.len() + recorder.ref_rows.len();
+        if total != seen {
+            seen = total;
+            last_activity = Instant::now();
+        }
+        if show && last_progress.elapsed() >= Duration::from_millis(250) {
+            last_progress = Instant::now();
+            let k = recorder.last_command_k().map_or(0, |k| k + 1);
+            eprint!(
+                "\r  period {k}/{periods} ({:.0} %)",
+                100.0 * k as f64 / periods as f64
+            );
+            let _ = std::io::stderr().flush();
+        }
+        if recorder.last_command_k() == Some(last) {
+            break End::Complete;
+        }
+        if STOP.load(Ordering::SeqCst) {
+            break End::Interrupted;
+        }
+        if let Some((name, status)) = set.ended() {
+            break End::ChildDied(name, status);
+        }
+        if last_activity.elapsed().as_secs_f64() > stall_after {
+            break End::Stalled(last_activity.elapsed().as_secs_f64());
+        }
+    };
+    if show {
+        eprintln!();
+    }
+    // Take what is still in flight, then stop the set.
+    let _ = recorder.poll(Duration::ZERO);
+    let last_words = match &end {
+        End::ChildDied(name, _) => set.last_words(name),
+        _ => Vec::new(),
+    };
+    let statuses = set.stop(Duration::from_millis(700));
+    let wall = started.elapsed().as_secs_f64();
+    // A child that was killed leaves its node behind; reclaim it.
+    if let Ok((node, _)) = shared::ipc::node("hand-cleanup") {
+        let _ = node.try_cleanup_dead_nodes();
+    }
+    let (rows, missing) = recorder.join(periods);
+    let report = Report {
+        summary: summarise(&label(cfg), &rows, cfg.joints()),
+        mode: cfg.mode.name().to_string(),
+        wall_time_s: wall,
+        streams: recorder.stats(),
+        missing_periods: missing,
+        failed_steps: recorder.failed_steps(),
+    };
+    // Whatever happened, keep what was recorded.
+    recorder.write_streams(out, cfg.joints()).map_err(runtime)?;
+    write(cfg, out, &rows, &report)?;
+    report.print();
+    println!(
+        "wrote {}/{{config.toml,trajectory.csv,reference.csv,state.csv,command.csv,summary.json}}",
+        out.display()
+    );
+    match end {
+        End::Complete => {
+            let bad: Vec<String> = statuses
+                .iter()
+                .filter(|(_, s)| !s.success())
+                .map(|(n, s)| format!("{n} {}", describe(s)))
+                .collect();
+            if !bad.is_empty() {
+                return Err(runtime(anyhow!("the run completed but {}", bad.join(", "))));
+            }
+            if report.failed_steps > 0 {
+                return Err(runtime(anyhow!(
+                    "{} controller steps failed",
+                    report.failed_steps
+                )));
+            }
+            Ok(())
+        }
+        End::Interrupted => {
+            let st: Vec<String> = statuses
+                .iter()
+                .map(|(n, s)| format!("{n} {}", describe(s)))
+                .collect();
+            Err(runtime(anyhow!(
+                "interrupted; stopped the process set ({})",
+                st.join(", ")
+            )))
+        }
+        End::ChildDied(name, status) => {
+            let mut msg = format!(
+                "{name} {} during the run; stopped the others",
+                describe(&status)
+            );
+            if !last_words.is_empty() {
+                msg += &format!("\n{name}'s last words:\n  {}", last_words.join("\n  "));
+            }
+            Err(runtime(anyhow!(msg)))
+        }
+        End::Stalled(s) => Err(runtime(anyhow!(
+            "the run stalled: no sample for {s:.1} s; stopped the process set"
+        ))),
+    }
 }

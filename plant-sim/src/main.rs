@@ -1,6 +1,8 @@
-//! plant-sim: not built yet (the process set comes with its own issue).
+//! plant-sim: one process of the simulated set. The logic is `shared::procs::plant`.
 
 fn main() {
-    eprintln!("plant-sim: not built yet; use `hand sim --in-process` for now");
-    std::process::exit(2);
+    std::process::exit(shared::procs::cli::main(
+        "plant-sim",
+        shared::procs::plant::run,
+    ));
 }

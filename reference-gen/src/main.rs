@@ -1,6 +1,8 @@
-//! reference-gen: not built yet (the process set comes with its own issue).
+//! reference-gen: one process of the simulated set. The logic is `shared::procs::refgen`.
 
 fn main() {
-    eprintln!("reference-gen: not built yet; use `hand sim --in-process` for now");
-    std::process::exit(2);
+    std::process::exit(shared::procs::cli::main(
+        "reference-gen",
+        shared::procs::refgen::run,
+    ));
 }

@@ -41,6 +41,55 @@ pub struct ConfigFile {
     pub reference: ReferenceToml,
     #[serde(default)]
     pub run: RunToml,
+    #[serde(default)]
+    pub ipc: IpcToml,
+}
+
+/// How the process set runs (DESIGN.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Reference-gen publishes tick k+1 only when the state of tick k has arrived: as fast as
+    /// the machine allows, repeatable bit for bit, nothing lost.
+    Lockstep,
+    /// Reference-gen ticks on absolute deadlines; the chain reacts; misses are counted.
+    Realtime,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}
+
+/// How a process learns that a new sample has arrived.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Wake {
+    /// Block on the stream's iceoryx2 event (no CPU while waiting).
+    Event,
+    /// Poll the subscriber in a busy loop (lowest latency, one core per process).
+    Spin,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IpcToml {
+    /// Service name prefix: services are `<prefix>/<finger>/<stream>` (default "hand").
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// lockstep | realtime (default lockstep).
+    #[serde(default)]
+    pub mode: Option<Mode>,
+    /// event | spin (default event).
+    #[serde(default)]
+    pub wake: Option<Wake>,
+    /// Seconds a process waits for its peers at start (default 5).
+    #[serde(default)]
+    pub peer_timeout: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,6 +108,9 @@ pub struct FingerToml {
     /// Explicit links, proximal first (instead of a preset).
     #[serde(default)]
     pub links: Option<Vec<Link>>,
+    /// Name used in service names (default: the preset's name, or `finger`).
+    #[serde(default)]
+    pub name: Option<String>,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -153,6 +205,10 @@ pub struct Config {
     pub plant_substeps: u32,
     pub initial_angles: Vec<f64>,
     pub initial_rates: Vec<f64>,
+    pub prefix: String,
+    pub mode: Mode,
+    pub wake: Wake,
+    pub peer_timeout: f64,
     /// The document it came from (written next to every run).
     pub source: ConfigFile,
 }
@@ -296,8 +352,15 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
                 };
                 invalid(path, &key, e.to_string())
             })?;
-            (f, "custom".to_string(), None)
+            (f, "finger".to_string(), None)
         }
+    };
+    let finger_name = match &file.finger.name {
+        Some(n) => {
+            check_name(path, "finger.name", n)?;
+            n.clone()
+        }
+        None => finger_name,
     };
     let n = finger.joints();
     let defaults = match preset {
@@ -495,6 +558,17 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         "one per joint",
     )?;
     let variant = c.variant.unwrap_or(Variant::Preview);
+    let prefix = file
+        .ipc
+        .prefix
+        .clone()
+        .unwrap_or_else(|| "hand".to_string());
+    check_name(path, "ipc.prefix", &prefix)?;
+    let peer_timeout = positive(
+        path,
+        "ipc.peer_timeout",
+        file.ipc.peer_timeout.unwrap_or(5.0),
+    )?;
     Ok(Config {
         name: file
             .name
@@ -513,6 +587,28 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         plant_substeps,
         initial_angles,
         initial_rates,
+        prefix,
+        mode: file.ipc.mode.unwrap_or(Mode::Lockstep),
+        wake: file.ipc.wake.unwrap_or(Wake::Event),
+        peer_timeout,
         source: file,
     })
+}
+
+/// Names that end up in iceoryx2 service names: letters, digits, `-`, `_`, `.`; 1 to 64 long.
+pub fn check_name(path: &Path, key: &str, name: &str) -> Result<(), ConfigError> {
+    let ok = !name.is_empty()
+        && name.len() <= 64
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(
+            path,
+            key,
+            format!("`{name}` must be 1 to 64 letters, digits, '-', '_' or '.'"),
+        ))
+    }
 }

@@ -2,6 +2,7 @@
 //! sampling into a preview window.
 
 use crate::model::MAX_JOINTS;
+use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -9,8 +10,10 @@ use std::f64::consts::TAU;
 pub const MAX_PREVIEW: usize = 128;
 
 /// One reference point: per joint the angle (rad), rate (rad/s) and acceleration (rad/s²).
+/// Part of the reference sample, so it is `repr(C)` and pointer-free.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
+#[type_name("hand::RefPoint")]
 pub struct RefPoint {
     pub q: [f64; MAX_JOINTS],
     pub qd: [f64; MAX_JOINTS],

@@ -1,0 +1,354 @@
+//! The recorder: passive subscribers that see every sample of every stream, and the files of a
+//! process run (one CSV per stream, the joined trajectory).
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use shared::clock::monotonic_ns;
+use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
+use shared::model::MAX_JOINTS;
+use shared::msg::{CommandSample, ReferenceSample, Stamp, StateSample};
+use shared::sdre::Diagnostics;
+use shared::sim::Row;
+
+/// A reference sample as recorded (the preview window is the configured reference sampled
+/// ahead and is not written out).
+#[derive(Debug, Clone, Copy)]
+pub struct RefRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub k: u64,
+    pub t: f64,
+    pub scheduled_ns: u64,
+    pub deadline_misses: u64,
+    pub z: [f64; MAX_JOINTS],
+    pub zd: [f64; MAX_JOINTS],
+    pub zdd: [f64; MAX_JOINTS],
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct StateRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub s: StateSample,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct CmdRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub c: CommandSample,
+}
+
+/// Per-stream counts for the summary.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct StreamStats {
+    pub stream: String,
+    /// Samples the publisher sent (its last sequence number + 1).
+    pub sent: u64,
+    /// Samples the recorder received, and sequence gaps it saw.
+    pub received: u64,
+    pub lost: u64,
+    /// Samples the chain's consumer of this stream missed (sequence gaps).
+    pub lost_by_consumer: u64,
+    /// Deadline misses of the producer (realtime mode).
+    pub deadline_misses: u64,
+}
+
+pub struct Recorder {
+    _node: iceoryx2::prelude::Node<Svc>,
+    refs: Inlet<ReferenceSample>,
+    states: Inlet<StateSample>,
+    cmds: Inlet<CommandSample>,
+    pub ref_rows: Vec<RefRow>,
+    pub state_rows: Vec<StateRow>,
+    pub cmd_rows: Vec<CmdRow>,
+}
+
+impl Recorder {
+    /// Subscribe before the process set starts, so nothing is missed.
+    pub fn open(bus: &Bus, periods: usize) -> Result<Self> {
+        let (node, _) = ipc::node("hand-recorder")?;
+        let refs = Inlet::open(&node, bus, Stream::Reference, RECORD_BUFFER)?;
+        let states = Inlet::open(&node, bus, Stream::State, RECORD_BUFFER)?;
+        let cmds = Inlet::open(&node, bus, Stream::Command, RECORD_BUFFER)?;
+        Ok(Recorder {
+            _node: node,
+            refs,
+            states,
+            cmds,
+            ref_rows: Vec::with_capacity(periods),
+            state_rows: Vec::with_capacity(periods),
+            cmd_rows: Vec::with_capacity(periods),
+        })
+    }
+
+    /// Wait for the next command (or `timeout`), then take everything pending.
+    pub fn poll(&mut self, timeout: Duration) -> Result<()> {
+        self.cmds.wait(timeout)?;
+        let now = monotonic_ns();
+        let refs = &mut self.ref_rows;
+        self.refs.drain(|st, r| {
+            let p = &r.preview[0];
+            refs.push(RefRow {
+                stamp: *st,
+                received_ns: now,
+                k: r.k,
+                t: r.t,
+                scheduled_ns: r.scheduled_ns,
+                deadline_misses: r.deadline_misses,
+                z: p.q,
+                zd: p.qd,
+                zdd: p.qdd,
+            });
+        })?;
+        let states = &mut self.state_rows;
+        self.states.drain(|st, s| {
+            states.push(StateRow {
+                stamp: *st,
+                received_ns: now,
+                s: *s,
+            })
+        })?;
+        let cmds = &mut self.cmd_rows;
+        self.cmds.drain(|st, c| {
+            cmds.push(CmdRow {
+                stamp: *st,
+                received_ns: now,
+                c: *c,
+            })
+        })?;
+        Ok(())
+    }
+
+    /// The newest period with a command.
+    pub fn last_command_k(&self) -> Option<u64> {
+        self.cmd_rows.last().map(|r| r.c.k)
+    }
+
+    /// Per-stream counts.
+    pub fn stats(&self) -> Vec<StreamStats> {
+        let sent = |last: Option<u64>| last.map_or(0, |s| s + 1);
+        let last_cmd = self.cmd_rows.last().map(|r| r.c);
+        let last_state = self.state_rows.last().map(|r| r.s);
+        vec![
+            StreamStats {
+                stream: self.refs.name().to_string(),
+                sent: sent(self.ref_rows.last().map(|r| r.stamp.seq)),
+                received: self.refs.received,
+                lost: self.refs.lost,
+                lost_by_consumer: last_cmd.map_or(0, |c| c.references_lost),
+                deadline_misses: self.ref_rows.last().map_or(0, |r| r.deadline_misses),
+            },
+            StreamStats {
+                stream: self.states.name().to_string(),
+                sent: sent(self.state_rows.last().map(|r| r.stamp.seq)),
+                received: self.states.received,
+                lost: self.states.lost,
+                lost_by_consumer: last_cmd.map_or(0, |c| c.states_lost),
+                deadline_misses: 0,
+            },
+            StreamStats {
+                stream: self.cmds.name().to_string(),
+                sent: sent(self.cmd_rows.last().map(|r| r.stamp.seq)),
+                received: self.cmds.received,
+                lost: self.cmds.lost,
+                lost_by_consumer: last_state.map_or(0, |s| s.commands_lost),
+                deadline_misses: last_cmd.map_or(0, |c| c.deadline_misses),
+            },
+        ]
+    }
+
+    /// Join the streams per period: state k, reference k and command k → one row. Periods with
+    /// a missing part (realtime losses) are left out; their count is returned too.
+    pub fn join(&self, periods: usize) -> (Vec<Row>, usize) {
+        let mut refs: Vec<Option<&RefRow>> = vec![None; periods];
+        let mut states: Vec<Option<&StateSample>> = vec![None; periods];
+        let mut cmds: Vec<Option<&CommandSample>> = vec![None; periods];
+        for r in &self.ref_rows {
+            if let Some(slot) = refs.get_mut(r.k as usize) {
+                *slot = Some(r);
+            }
+        }
+        for s in &self.state_rows {
+            if let Some(slot) = states.get_mut(s.s.k as usize) {
+                *slot = Some(&s.s);
+            }
+        }
+        for c in &self.cmd_rows {
+            if let Some(slot) = cmds.get_mut(c.c.k as usize) {
+                *slot = Some(&c.c);
+            }
+        }
+        let mut rows = Vec::with_capacity(periods);
+        let mut missing = 0;
+        for k in 0..periods {
+            match (refs[k], states[k], cmds[k]) {
+                (Some(r), Some(s), Some(c)) => rows.push(Row {
+                    t: r.t,
+                    q: s.q,
+                    qd: s.qd,
+                    z: r.z,
+                    zd: r.zd,
+                    tau: c.tau,
+                    diagnostics: Diagnostics {
+                        abscissa: c.abscissa,
+                        residual: c.residual,
+                        solve_ns: c.solve_ns,
+                        newton_iterations: c.newton_iterations,
+                        cold_start: c.cold_start != 0,
+                    },
+                }),
+                _ => missing += 1,
+            }
+        }
+        (rows, missing)
+    }
+
+    /// Commands the controller flagged as failed.
+    pub fn failed_steps(&self) -> usize {
+        self.cmd_rows
+            .iter()
+            .filter(|r| r.c.flags & shared::msg::flags::STEP_FAILED != 0)
+            .count()
+    }
+
+    /// Write `reference.csv`, `state.csv` and `command.csv`.
+    pub fn write_streams(&self, dir: &Path, n: usize) -> Result<()> {
+        let cols = |p: &'static str| (1..=n).map(move |j| format!("{p}{j}"));
+        let open = |name: &str| {
+            let path = dir.join(name);
+            csv::Writer::from_path(&path).with_context(|| format!("creating {}", path.display()))
+        };
+        let f = |v: f64| v.to_string();
+        let mut w = open("reference.csv")?;
+        let mut head: Vec<String> = [
+            "seq",
+            "published_ns",
+            "recorded_ns",
+            "k",
+            "t",
+            "scheduled_ns",
+            "deadline_misses",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        head.extend(cols("z").chain(cols("zd")).chain(cols("zdd")));
+        w.write_record(&head)?;
+        for r in &self.ref_rows {
+            let mut rec = vec![
+                r.stamp.seq.to_string(),
+                r.stamp.published_ns.to_string(),
+                r.received_ns.to_string(),
+                r.k.to_string(),
+                f(r.t),
+                r.scheduled_ns.to_string(),
+                r.deadline_misses.to_string(),
+            ];
+            rec.extend(
+                r.z[..n]
+                    .iter()
+                    .chain(&r.zd[..n])
+                    .chain(&r.zdd[..n])
+                    .map(|v| f(*v)),
+            );
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        let mut w = open("state.csv")?;
+        let mut head: Vec<String> = [
+            "seq",
+            "published_ns",
+            "recorded_ns",
+            "k",
+            "t",
+            "source",
+            "command_seq",
+            "origin_ns",
+            "commands_lost",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        head.extend(cols("q").chain(cols("qd")));
+        w.write_record(&head)?;
+        for r in &self.state_rows {
+            let s = &r.s;
+            let cmd_seq = if s.command_seq == u64::MAX {
+                String::new()
+            } else {
+                s.command_seq.to_string()
+            };
+            let mut rec = vec![
+                r.stamp.seq.to_string(),
+                r.stamp.published_ns.to_string(),
+                r.received_ns.to_string(),
+                s.k.to_string(),
+                f(s.t),
+                s.source.to_string(),
+                cmd_seq,
+                s.origin_ns.to_string(),
+                s.commands_lost.to_string(),
+            ];
+            rec.extend(s.q[..n].iter().chain(&s.qd[..n]).map(|v| f(*v)));
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        let mut w = open("command.csv")?;
+        let mut head: Vec<String> = [
+            "seq",
+            "published_ns",
+            "recorded_ns",
+            "k",
+            "t",
+            "flags",
+            "reference_seq",
+            "state_seq",
+            "origin_ns",
+            "controller_received_ns",
+            "abscissa",
+            "riccati_residual",
+            "solve_ns",
+            "cold_start",
+            "newton_iterations",
+            "deadline_misses",
+            "references_lost",
+            "states_lost",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        head.extend(cols("tau"));
+        w.write_record(&head)?;
+        for r in &self.cmd_rows {
+            let c = &r.c;
+            let mut rec = vec![
+                r.stamp.seq.to_string(),
+                r.stamp.published_ns.to_string(),
+                r.received_ns.to_string(),
+                c.k.to_string(),
+                f(c.t),
+                c.flags.to_string(),
+                c.reference_seq.to_string(),
+                c.state_seq.to_string(),
+                c.origin_ns.to_string(),
+                c.received_ns.to_string(),
+                f(c.abscissa),
+                f(c.residual),
+                c.solve_ns.to_string(),
+                c.cold_start.to_string(),
+                c.newton_iterations.to_string(),
+                c.deadline_misses.to_string(),
+                c.references_lost.to_string(),
+                c.states_lost.to_string(),
+            ];
+            rec.extend(c.tau[..n].iter().map(|v| f(*v)));
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        Ok(())
+    }
+}

@@ -1,0 +1,188 @@
+//! Starting, watching and stopping the child processes of a run.
+
+use std::collections::VecDeque;
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Context, Result};
+
+const TAIL_LINES: usize = 20;
+
+/// One supervised child.
+pub struct Supervised {
+    pub name: &'static str,
+    child: Child,
+    tail: Arc<Mutex<VecDeque<String>>>,
+    reader: Option<JoinHandle<()>>,
+    status: Option<ExitStatus>,
+}
+
+/// The process set.
+pub struct ProcessSet {
+    children: Vec<Supervised>,
+}
+
+/// Where the sibling binaries live (next to `hand`).
+pub fn binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the hand executable")?;
+    let dir = exe
+        .parent()
+        .ok_or_else(|| anyhow!("the hand executable has no directory"))?;
+    let path = dir.join(name);
+    if path.exists() {
+        Ok(path)
+    } else {
+        Err(anyhow!(
+            "cannot find `{name}` next to {} (build the whole workspace: cargo build --release --workspace)",
+            exe.display()
+        ))
+    }
+}
+
+/// "exited with status 1", "killed by signal 9 (SIGKILL)".
+pub fn describe(status: &ExitStatus) -> String {
+    if let Some(code) = status.code() {
+        format!("exited with status {code}")
+    } else if let Some(sig) = status.signal() {
+        let name = match sig {
+            libc::SIGKILL => " (SIGKILL)",
+            libc::SIGTERM => " (SIGTERM)",
+            libc::SIGINT => " (SIGINT)",
+            libc::SIGSEGV => " (SIGSEGV)",
+            libc::SIGABRT => " (SIGABRT)",
+            libc::SIGBUS => " (SIGBUS)",
+            _ => "",
+        };
+        format!("killed by signal {sig}{name}")
+    } else {
+        "ended".to_string()
+    }
+}
+
+impl ProcessSet {
+    /// Start each `(name, args)`; their standard error is echoed with a `[name]` prefix and its
+    /// last lines kept.
+    pub fn spawn(specs: &[(&'static str, Vec<String>)]) -> Result<Self> {
+        let mut set = ProcessSet {
+            children: Vec::new(),
+        };
+        for (name, args) in specs {
+            let path = binary(name)?;
+            let mut child = Command::new(&path)
+                .args(args)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .with_context(|| format!("starting {}", path.display()))?;
+            let tail = Arc::new(Mutex::new(VecDeque::with_capacity(TAIL_LINES)));
+            let reader = child.stderr.take().map(|err| {
+                let tail = tail.clone();
+                let name = *name;
+                std::thread::spawn(move || {
+                    for line in BufReader::new(err).lines().map_while(|l| l.ok()) {
+                        eprintln!("  [{name}] {line}");
+                        if let Ok(mut t) = tail.lock() {
+                            if t.len() == TAIL_LINES {
+                                t.pop_front();
+                            }
+                            t.push_back(line);
+                        }
+                    }
+                })
+            });
+            set.children.push(Supervised {
+                name,
+                child,
+                tail,
+                reader,
+                status: None,
+            });
+        }
+        Ok(set)
+    }
+
+    /// The first child found to have ended since the last call, with its status.
+    pub fn ended(&mut self) -> Option<(&'static str, ExitStatus)> {
+        for c in &mut self.children {
+            if c.status.is_none() {
+                if let Ok(Some(st)) = c.child.try_wait() {
+                    c.status = Some(st);
+                    return Some((c.name, st));
+                }
+            }
+        }
+        None
+    }
+
+    /// The last lines a child wrote to its standard error (waits briefly for its reader).
+    pub fn last_words(&mut self, name: &str) -> Vec<String> {
+        for c in &mut self.children {
+            if c.name == name {
+                if c.status.is_some() {
+                    if let Some(r) = c.reader.take() {
+                        let _ = r.join();
+                    }
+                }
+                return c
+                    .tail
+                    .lock()
+                    .map(|t| t.iter().cloned().collect())
+                    .unwrap_or_default();
+            }
+        }
+        Vec::new()
+    }
+
+    /// Ask every running child to stop (SIGTERM), wait up to `grace`, then SIGKILL what is left;
+    /// reap everyone. Returns each child's status.
+    pub fn stop(&mut self, grace: Duration) -> Vec<(&'static str, ExitStatus)> {
+        for c in &mut self.children {
+            if c.status.is_none() {
+                if let Ok(Some(st)) = c.child.try_wait() {
+                    c.status = Some(st);
+                } else {
+                    // SAFETY: kill(2) on the pid of a child we have not reaped yet.
+                    unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGTERM) };
+                }
+            }
+        }
+        let start = Instant::now();
+        while self.children.iter().any(|c| c.status.is_none()) && start.elapsed() < grace {
+            for c in &mut self.children {
+                if c.status.is_none() {
+                    if let Ok(Some(st)) = c.child.try_wait() {
+                        c.status = Some(st);
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        for c in &mut self.children {
+            if c.status.is_none() {
+                let _ = c.child.kill();
+                c.status = c.child.wait().ok();
+            }
+            if let Some(r) = c.reader.take() {
+                let _ = r.join();
+            }
+        }
+        self.children
+            .iter()
+            .filter_map(|c| c.status.map(|s| (c.name, s)))
+            .collect()
+    }
+}
+
+impl Drop for ProcessSet {
+    fn drop(&mut self) {
+        if self.children.iter().any(|c| c.status.is_none()) {
+            self.stop(Duration::from_millis(500));
+        }
+    }
+}

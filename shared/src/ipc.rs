@@ -1,0 +1,463 @@
+//! iceoryx2 plumbing shared by every process (DESIGN.md §2, §8): one node per process with
+//! signal handling left to `ctrlc`, one publish-subscribe service per stream named
+//! `<prefix>/<finger>/<stream>` paired with an event service of the same name, samples written
+//! in place and stamped, subscribers that take the newest sample and count sequence gaps.
+
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use thiserror::Error;
+
+use crate::clock::monotonic_ns;
+use crate::msg::Stamp;
+
+/// The service flavour used everywhere: inter-process, single-threaded ports.
+pub type Svc = ipc::Service;
+
+/// Depth of a recording subscriber's buffer (samples).
+pub const RECORD_BUFFER: usize = 256;
+const MAX_SUBSCRIBERS: usize = 6;
+const MAX_PUBLISHERS: usize = 2;
+const MAX_NODES: usize = 12;
+
+/// Failures of the shared-memory transport; each names the service.
+#[derive(Debug, Error)]
+pub enum IpcError {
+    #[error("cannot create the iceoryx2 node `{node}`: {detail}")]
+    Node { node: String, detail: String },
+    #[error("service `{service}`: {what}: {detail}")]
+    Service {
+        service: String,
+        what: &'static str,
+        detail: String,
+    },
+    #[error("timed out after {waited:.1} s waiting for {needed} on `{service}` ({hint})")]
+    PeerTimeout {
+        service: String,
+        needed: String,
+        waited: f64,
+        hint: String,
+    },
+    #[error("stopped while waiting for peers")]
+    Stopped,
+}
+
+fn svc_err(service: &str, what: &'static str, e: impl Debug) -> IpcError {
+    IpcError::Service {
+        service: service.to_string(),
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// The streams of one finger.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stream {
+    Reference,
+    State,
+    Command,
+}
+
+impl Stream {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stream::Reference => "reference",
+            Stream::State => "state",
+            Stream::Command => "command",
+        }
+    }
+}
+
+/// Where the services of a run live and how they behave.
+#[derive(Debug, Clone)]
+pub struct Bus {
+    pub prefix: String,
+    pub finger: String,
+    /// Lockstep: nothing is ever dropped (publishers wait for room); realtime: newest wins.
+    pub lossless: bool,
+}
+
+impl Bus {
+    pub fn service_name(&self, stream: Stream) -> String {
+        format!("{}/{}/{}", self.prefix, self.finger, stream.name())
+    }
+}
+
+/// The process's node: signal handling disabled (ctrlc owns SIGINT/SIGTERM), and resources of
+/// dead nodes reclaimed at creation. Returns the node and how many dead nodes were cleaned up.
+pub fn node(name: &str) -> Result<(Node<Svc>, u64), IpcError> {
+    // iceoryx2 logs a warning when it runs on its built-in defaults; that is intended here.
+    set_log_level(LogLevel::Error);
+    let err = |detail: String| IpcError::Node {
+        node: name.to_string(),
+        detail,
+    };
+    let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Svc>()
+        .map_err(|e| err(format!("{e:?}")))?;
+    let cleaned = node.try_cleanup_dead_nodes();
+    Ok((node, cleaned.cleanups))
+}
+
+type PubSub<T> = publish_subscribe::PortFactory<Svc, T, Stamp>;
+
+/// Open or create the pub-sub service of a stream (retrying briefly when another process is
+/// creating it at the same moment).
+fn open_pubsub<T>(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<PubSub<T>, IpcError>
+where
+    T: Debug + ZeroCopySend + 'static,
+{
+    let name = bus.service_name(stream);
+    let sname = ServiceName::new(&name).map_err(|e| svc_err(&name, "bad service name", e))?;
+    let mut last = None;
+    for _ in 0..50 {
+        match node
+            .service_builder(&sname)
+            .publish_subscribe::<T>()
+            .user_header::<Stamp>()
+            .enable_safe_overflow(!bus.lossless)
+            .history_size(0)
+            .subscriber_max_buffer_size(RECORD_BUFFER)
+            .subscriber_max_borrowed_samples(2)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+        {
+            Ok(s) => return Ok(s),
+            Err(e) => {
+                last = Some(e);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+    Err(svc_err(
+        &name,
+        "cannot open or create the publish-subscribe service",
+        last,
+    ))
+}
+
+fn open_event(
+    node: &Node<Svc>,
+    bus: &Bus,
+    stream: Stream,
+) -> Result<event::PortFactory<Svc>, IpcError> {
+    let name = bus.service_name(stream);
+    let sname = ServiceName::new(&name).map_err(|e| svc_err(&name, "bad service name", e))?;
+    let mut last = None;
+    for _ in 0..50 {
+        match node
+            .service_builder(&sname)
+            .event()
+            .max_notifiers(MAX_PUBLISHERS)
+            .max_listeners(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+        {
+            Ok(s) => return Ok(s),
+            Err(e) => {
+                last = Some(e);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+    Err(svc_err(
+        &name,
+        "cannot open or create the event service",
+        last,
+    ))
+}
+
+/// The sending end of a stream.
+pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    service: PubSub<T>,
+    publisher: Publisher<Svc, T, Stamp>,
+    notifier: Notifier<Svc>,
+    seq: u64,
+}
+
+impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
+    pub fn open(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<Self, IpcError> {
+        let name = bus.service_name(stream);
+        let service = open_pubsub::<T>(node, bus, stream)?;
+        let strategy = if bus.lossless {
+            BackpressureStrategy::RetryUntilDelivered
+        } else {
+            BackpressureStrategy::DiscardData
+        };
+        let publisher = service
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .backpressure_strategy(strategy)
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the publisher", e))?;
+        let notifier = open_event(node, bus, stream)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the notifier", e))?;
+        Ok(Outlet {
+            name,
+            service,
+            publisher,
+            notifier,
+            seq: 0,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Subscribers currently connected.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// Loan a sample, default it in place, let `fill` write the payload in place, stamp it and
+    /// send it, then wake the listeners. Returns the sequence number used.
+    pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| svc_err(&self.name, "cannot loan a sample", e))?;
+        // SAFETY: placement_default initialises every field of the payload in place (the types
+        // are plain old data); only then is the sample marked initialised.
+        let mut sample = unsafe {
+            T::placement_default(sample.payload_mut().as_mut_ptr());
+            sample.assume_init()
+        };
+        fill(sample.payload_mut());
+        let seq = self.seq;
+        *sample.user_header_mut() = Stamp {
+            seq,
+            published_ns: monotonic_ns(),
+        };
+        sample
+            .send()
+            .map_err(|e| svc_err(&self.name, "cannot send", e))?;
+        self.seq += 1;
+        self.notifier
+            .notify()
+            .map_err(|e| svc_err(&self.name, "cannot notify", e))?;
+        Ok(seq)
+    }
+
+    /// Samples sent so far.
+    pub fn sent(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// The receiving end of a stream: newest sample wins, gaps are counted.
+pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    service: PubSub<T>,
+    subscriber: Subscriber<Svc, T, Stamp>,
+    listener: Listener<Svc>,
+    next_seq: Option<u64>,
+    /// Samples received and sequence numbers skipped so far.
+    pub received: u64,
+    pub lost: u64,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
+    /// `buffer` 1 for "newest wins", [`RECORD_BUFFER`] to see every sample.
+    pub fn open(
+        node: &Node<Svc>,
+        bus: &Bus,
+        stream: Stream,
+        buffer: usize,
+    ) -> Result<Self, IpcError> {
+        let name = bus.service_name(stream);
+        let service = open_pubsub::<T>(node, bus, stream)?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, RECORD_BUFFER))
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the subscriber", e))?;
+        let listener = open_event(node, bus, stream)?
+            .listener_builder()
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the listener", e))?;
+        Ok(Inlet {
+            name,
+            service,
+            subscriber,
+            listener,
+            next_seq: None,
+            received: 0,
+            lost: 0,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Publishers currently connected.
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
+    fn count(&mut self, stamp: &Stamp) {
+        if let Some(expected) = self.next_seq {
+            if stamp.seq > expected {
+                self.lost += stamp.seq - expected;
+            }
+        }
+        self.next_seq = Some(stamp.seq + 1);
+        self.received += 1;
+    }
+
+    /// Receive everything pending and return the newest sample (older ones are released).
+    pub fn newest(&mut self) -> Result<Option<Sample<Svc, T, Stamp>>, IpcError> {
+        let mut newest = None;
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(s)) => {
+                    let stamp = *s.user_header();
+                    self.count(&stamp);
+                    newest = Some(s);
+                }
+                Ok(None) => return Ok(newest),
+                Err(e) => return Err(svc_err(&self.name, "cannot receive", e)),
+            }
+        }
+    }
+
+    /// Receive everything pending, in order, handing each sample to `each`.
+    pub fn drain(&mut self, mut each: impl FnMut(&Stamp, &T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(s)) => {
+                    let stamp = *s.user_header();
+                    self.count(&stamp);
+                    each(&stamp, s.payload());
+                    n += 1;
+                }
+                Ok(None) => return Ok(n),
+                Err(e) => return Err(svc_err(&self.name, "cannot receive", e)),
+            }
+        }
+    }
+
+    /// Block until the stream's publisher signals (or `timeout`), draining the wake-ups. A
+    /// zero timeout only drains (iceoryx2's socket-based wait would block forever on zero).
+    pub fn wait(&self, timeout: Duration) -> Result<(), IpcError> {
+        let r = if timeout.is_zero() {
+            self.listener.try_wait(|_| {})
+        } else {
+            self.listener.timed_wait(|_| {}, timeout)
+        };
+        match r {
+            Ok(_) => Ok(()),
+            // A signal (the supervisor's stop request) ends the wait early: not a failure.
+            Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(svc_err(&self.name, "cannot wait for events", e)),
+        }
+    }
+
+    /// Forget the sequence history (a new publisher).
+    pub fn reset_sequence(&mut self) {
+        self.next_seq = None;
+    }
+}
+
+/// Names of the services (of any messaging pattern) whose name starts with `prefix/`.
+pub fn services_under(prefix: &str) -> Result<Vec<String>, IpcError> {
+    set_log_level(LogLevel::Error);
+    let mut names = Vec::new();
+    let want = format!("{prefix}/");
+    Svc::list(Config::global_config(), |s| {
+        let name = s.static_details.name().as_str().to_string();
+        if name.starts_with(&want) {
+            names.push(name);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| svc_err(prefix, "cannot list services", e))?;
+    names.sort();
+    names.dedup();
+    Ok(names)
+}
+
+/// Nodes whose process has died without removing its resources.
+pub fn dead_nodes() -> Result<usize, IpcError> {
+    set_log_level(LogLevel::Error);
+    let mut dead = 0;
+    Node::<Svc>::list(Config::global_config(), |n| {
+        if let NodeState::Dead(_) = n {
+            dead += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| svc_err("<nodes>", "cannot list nodes", e))?;
+    Ok(dead)
+}
+
+/// A look at a stream's service without ports: who is connected.
+pub struct Probe<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    service: PubSub<T>,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Probe<T> {
+    pub fn open(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<Self, IpcError> {
+        Ok(Probe {
+            name: bus.service_name(stream),
+            service: open_pubsub::<T>(node, bus, stream)?,
+        })
+    }
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+}
+
+/// Wait until every `(what, ready)` condition holds, polling; time out naming the first that
+/// does not. `stop` aborts the wait.
+pub fn wait_for_peers(
+    conditions: &mut [(&str, &str, &str, &mut dyn FnMut() -> bool)],
+    timeout: Duration,
+    stop: &dyn Fn() -> bool,
+) -> Result<(), IpcError> {
+    let start = Instant::now();
+    loop {
+        let mut missing = None;
+        for (i, (_, _, _, ready)) in conditions.iter_mut().enumerate() {
+            if !ready() {
+                missing = Some(i);
+                break;
+            }
+        }
+        let Some(i) = missing else { return Ok(()) };
+        if stop() {
+            return Err(IpcError::Stopped);
+        }
+        if start.elapsed() >= timeout {
+            let (service, needed, hint, _) = &conditions[i];
+            return Err(IpcError::PeerTimeout {
+                service: service.to_string(),
+                needed: needed.to_string(),
+                waited: start.elapsed().as_secs_f64(),
+                hint: hint.to_string(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}

@@ -1,0 +1,139 @@
+//! The samples exchanged between the processes (DESIGN.md §2): `repr(C)`, fixed-size,
+//! pointer-free payloads written in place into loaned iceoryx2 samples, each with a [`Stamp`]
+//! user header. Processes connect only when type name, size and alignment match, so these types
+//! live here alone.
+
+use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
+
+use crate::model::MAX_JOINTS;
+use crate::reference::{RefPoint, MAX_PREVIEW};
+
+/// User header of every sample: who sent it, its sequence number and when it was published.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("hand::Stamp")]
+pub struct Stamp {
+    /// Per-publisher sequence number, from 0.
+    pub seq: u64,
+    /// CLOCK_MONOTONIC nanoseconds when the sample was published.
+    pub published_ns: u64,
+}
+
+/// The desired trajectory at period k, with its preview window and z(tf).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
+#[type_name("hand::ReferenceSample")]
+pub struct ReferenceSample {
+    /// Period index and its time t_k = k · period (s).
+    pub k: u64,
+    pub t: f64,
+    /// Joints in use and preview points in use.
+    pub joints: u32,
+    pub points: u32,
+    /// Spacing of the preview points (s).
+    pub spacing: f64,
+    /// Final time tf (s) and the reference there.
+    pub tf: f64,
+    pub z_final: RefPoint,
+    /// Preview window: points at t, t + spacing, …; `preview[0]` is z(t).
+    pub preview: [RefPoint; MAX_PREVIEW],
+    /// The absolute deadline this sample was scheduled for (CLOCK_MONOTONIC ns; realtime mode,
+    /// 0 in lockstep).
+    pub scheduled_ns: u64,
+    /// Deadline misses of the reference generator so far (realtime mode).
+    pub deadline_misses: u64,
+    /// Index of the last period of the run (the run ends after it).
+    pub last_k: u64,
+}
+
+/// Where a state comes from.
+pub mod source {
+    /// Integrated by plant-sim.
+    pub const SIMULATED: u32 = 0;
+    /// Estimated by the servo bridge's digital twin.
+    pub const ESTIMATED: u32 = 1;
+    /// Measured by the servo board.
+    pub const MEASURED: u32 = 2;
+}
+
+/// The finger's state x(t_k).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
+#[type_name("hand::StateSample")]
+pub struct StateSample {
+    pub k: u64,
+    pub t: f64,
+    pub joints: u32,
+    /// One of [`source`].
+    pub source: u32,
+    /// Joint angles (rad) and rates (rad/s).
+    pub q: [f64; MAX_JOINTS],
+    pub qd: [f64; MAX_JOINTS],
+    /// Sequence number of the command that produced this state (u64::MAX for the initial state).
+    pub command_seq: u64,
+    /// Origin stamp of the reference behind that command (0 for the initial state), so the
+    /// end-to-end latency of the loop can be measured here.
+    pub origin_ns: u64,
+    /// Command samples the producer of this state missed so far (sequence gaps).
+    pub commands_lost: u64,
+}
+
+/// Command flags.
+pub mod flags {
+    /// The controller step failed; `tau` holds the last good torques (or zero).
+    pub const STEP_FAILED: u32 = 1;
+    /// The command was published after the next period's deadline (realtime mode).
+    pub const LATE: u32 = 2;
+}
+
+/// The joint torques computed for period k, with what they answer and the step's diagnostics.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
+#[type_name("hand::CommandSample")]
+pub struct CommandSample {
+    pub k: u64,
+    pub t: f64,
+    pub joints: u32,
+    /// Bits of [`flags`].
+    pub flags: u32,
+    /// Joint torques (N m).
+    pub tau: [f64; MAX_JOINTS],
+    /// Sequence numbers of the reference and state samples this command answers.
+    pub reference_seq: u64,
+    pub state_seq: u64,
+    /// Publish stamp of that reference (CLOCK_MONOTONIC ns): the origin of the chain.
+    pub origin_ns: u64,
+    /// When the controller received the reference (CLOCK_MONOTONIC ns).
+    pub received_ns: u64,
+    /// Controller diagnostics: closed-loop abscissa (1/s), Riccati residual, step time (ns).
+    pub abscissa: f64,
+    pub residual: f64,
+    pub solve_ns: u64,
+    pub cold_start: u32,
+    pub newton_iterations: u32,
+    /// Deadline misses of the controller so far.
+    pub deadline_misses: u64,
+    /// Reference and state samples the controller missed so far (sequence gaps).
+    pub references_lost: u64,
+    pub states_lost: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_are_fixed() {
+        assert_eq!(std::mem::size_of::<Stamp>(), 16);
+        assert_eq!(std::mem::size_of::<RefPoint>(), 3 * MAX_JOINTS * 8);
+        assert_eq!(
+            std::mem::size_of::<ReferenceSample>(),
+            8 * 7 + 8 + (MAX_PREVIEW + 1) * std::mem::size_of::<RefPoint>()
+        );
+        assert_eq!(std::mem::align_of::<CommandSample>(), 8);
+        assert_eq!(
+            std::mem::size_of::<StateSample>(),
+            8 * 2 + 8 + 16 * MAX_JOINTS + 24
+        );
+    }
+}

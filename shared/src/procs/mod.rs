@@ -1,0 +1,108 @@
+//! The logic of the three processes of the simulated set (reference-gen, controller,
+//! plant-sim). Each binary's `main` parses its arguments and calls `run` here.
+//!
+//! Start-up is race-free without counting subscribers: every process creates its subscribers
+//! before its publisher, so a publisher on a stream proves that its process has subscribed to
+//! everything it needs. Each process waits for the publishers of the other two before it sends
+//! anything (the recorder subscribes before the set starts).
+
+pub mod cli;
+pub mod controller;
+pub mod plant;
+pub mod refgen;
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use thiserror::Error;
+
+use crate::config::{self, Config, ConfigError, Mode, Wake};
+use crate::ipc::{Bus, IpcError};
+
+/// What every process of the set is started with.
+#[derive(Debug, Clone)]
+pub struct ProcArgs {
+    /// The run's configuration file.
+    pub config: PathBuf,
+    /// Overrides of the configuration's `ipc` keys.
+    pub prefix: Option<String>,
+    pub mode: Option<Mode>,
+    pub wake: Option<Wake>,
+    /// Seconds to wait for the stop request after the last period (default 10).
+    pub linger: f64,
+}
+
+/// Why a process stopped with an error.
+#[derive(Debug, Error)]
+pub enum ProcError {
+    /// Bad configuration or arguments (exit 2).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Transport failures (exit 1).
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// Anything else at run time (exit 1).
+    #[error("{0}")]
+    Runtime(String),
+}
+
+impl ProcError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            ProcError::Config(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// The loaded configuration with the overrides applied, and the bus it implies.
+pub fn setup(args: &ProcArgs) -> Result<(Config, Bus), ProcError> {
+    let mut cfg = config::load(&args.config)?;
+    if let Some(p) = &args.prefix {
+        config::check_name(&args.config, "--prefix", p)?;
+        cfg.prefix = p.clone();
+    }
+    if let Some(m) = args.mode {
+        cfg.mode = m;
+    }
+    if let Some(w) = args.wake {
+        cfg.wake = w;
+    }
+    let bus = Bus {
+        prefix: cfg.prefix.clone(),
+        finger: cfg.finger_name.clone(),
+        lossless: cfg.mode == Mode::Lockstep,
+    };
+    Ok((cfg, bus))
+}
+
+/// Poll interval of blocking waits, so a stop request is seen quickly.
+pub const WAIT_SLICE: Duration = Duration::from_millis(10);
+
+pub(crate) fn stopped(stop: &AtomicBool) -> bool {
+    stop.load(Ordering::Relaxed)
+}
+
+/// After the last period: wait for the stop request (the supervisor's SIGTERM) so the last
+/// samples stay available until everyone has them; give up after `linger` seconds.
+pub(crate) fn linger(stop: &AtomicBool, linger: f64) {
+    let start = Instant::now();
+    while !stopped(stop) && start.elapsed().as_secs_f64() < linger {
+        std::thread::sleep(WAIT_SLICE);
+    }
+}
+
+/// Wait for the next sample of a stream: block on its event, or spin.
+pub(crate) fn wait_next<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
+    inlet: &crate::ipc::Inlet<T>,
+    wake: Wake,
+) -> Result<(), IpcError> {
+    match wake {
+        Wake::Event => inlet.wait(WAIT_SLICE),
+        Wake::Spin => {
+            std::hint::spin_loop();
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,128 @@
+//! reference-gen: owns the clock and the desired trajectory; publishes one reference sample per
+//! period with its preview window, in lockstep with the plant's state or on absolute deadlines.
+
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use crate::clock::{monotonic_ns, sleep_until};
+use crate::config::Mode;
+use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
+use crate::msg::{CommandSample, ReferenceSample, StateSample};
+use crate::sim::time_of;
+
+use super::{linger, setup, stopped, wait_next, ProcArgs, ProcError};
+
+/// Run reference-gen until the last period is published (then linger) or `stop` is set.
+pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
+    let (cfg, bus) = setup(args)?;
+    let (node, cleaned) = ipc::node("reference-gen")?;
+    let mut states = Inlet::<StateSample>::open(&node, &bus, Stream::State, 1)?;
+    let commands = Probe::<CommandSample>::open(&node, &bus, Stream::Command)?;
+    let mut references = Outlet::<ReferenceSample>::open(&node, &bus, Stream::Reference)?;
+    eprintln!(
+        "reference-gen: {} reference, {} mode, period {} s, {} periods, services {}/{}/…; reclaimed {cleaned} dead node(s)",
+        cfg.reference_name,
+        cfg.mode.name(),
+        cfg.period,
+        cfg.steps() + 1,
+        bus.prefix,
+        bus.finger
+    );
+    let sn = states.name().to_string();
+    {
+        let (c, s) = (&commands, &states);
+        ipc::wait_for_peers(
+            &mut [
+                (
+                    c.name(),
+                    "a publisher",
+                    "is the controller running with the same prefix?",
+                    &mut || c.publishers() >= 1,
+                ),
+                (
+                    &sn,
+                    "a publisher",
+                    "is plant-sim (or servo-bridge) running with the same prefix?",
+                    &mut || s.publishers() >= 1,
+                ),
+            ],
+            Duration::from_secs_f64(cfg.peer_timeout),
+            &|| stopped(stop),
+        )?;
+    }
+    let n = cfg.joints();
+    let last = cfg.steps() as u64;
+    let points = cfg.preview_points;
+    let z_final = cfg.reference.at(cfg.duration, n);
+    let period_ns = (cfg.period * 1e9).round() as u64;
+    // Wait for the initial state: the chain is connected and the plant has started.
+    let mut newest_state = 0u64;
+    let mut have_state = false;
+    let mut await_state =
+        |states: &mut Inlet<StateSample>, k: u64, have: &mut bool| -> Result<bool, ProcError> {
+            while !*have || newest_state < k {
+                if stopped(stop) {
+                    return Ok(false);
+                }
+                wait_next(states, cfg.wake)?;
+                if let Some(s) = states.newest()? {
+                    newest_state = s.payload().k;
+                    *have = true;
+                } else if states.publishers() == 0 {
+                    return Err(ProcError::Runtime(format!(
+                        "reference-gen: the plant left `{sn}` before the run ended"
+                    )));
+                }
+            }
+            Ok(true)
+        };
+    if !await_state(&mut states, 0, &mut have_state)? {
+        return Ok(());
+    }
+    let start_ns = monotonic_ns() + period_ns;
+    let mut misses = 0u64;
+    for k in 0..=last {
+        if stopped(stop) {
+            return Ok(());
+        }
+        let scheduled = match cfg.mode {
+            Mode::Lockstep => {
+                if !await_state(&mut states, k, &mut have_state)? {
+                    return Ok(());
+                }
+                0
+            }
+            Mode::Realtime => {
+                let deadline = start_ns + k * period_ns;
+                sleep_until(deadline);
+                // Woken after the next deadline: this period was missed.
+                if monotonic_ns() > deadline + period_ns {
+                    misses += 1;
+                }
+                deadline
+            }
+        };
+        let t = time_of(k as usize, cfg.period);
+        references.publish(|r| {
+            r.k = k;
+            r.t = t;
+            r.joints = n as u32;
+            r.points = points as u32;
+            r.spacing = cfg.preview_spacing;
+            r.tf = cfg.duration;
+            r.z_final = z_final;
+            cfg.reference
+                .sample(t, cfg.preview_spacing, n, &mut r.preview[..points]);
+            r.scheduled_ns = scheduled;
+            r.deadline_misses = misses;
+            r.last_k = last;
+        })?;
+    }
+    eprintln!(
+        "reference-gen: done: {} references sent, {} deadline misses",
+        references.sent(),
+        misses
+    );
+    linger(stop, args.linger);
+    Ok(())
+}
