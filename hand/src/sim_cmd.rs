@@ -344,10 +344,17 @@ fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
             let bad: Vec<String> = statuses
                 .iter()
                 .filter(|(_, s)| !s.success())
-                .map(|(n, s)| format!("{n} {}", describe(s)))
+                .map(|(n, s)| {
+                    let words = set.last_words(n);
+                    format!(
+                        "{n} {}; its last words:\n  {}",
+                        describe(s),
+                        words.join("\n  ")
+                    )
+                })
                 .collect();
             if !bad.is_empty() {
-                return Err(runtime(anyhow!("the run completed but {}", bad.join(", "))));
+                return Err(runtime(anyhow!("the run completed but {}", bad.join("\n"))));
             }
             if report.failed_steps > 0 {
                 return Err(runtime(anyhow!(

@@ -84,6 +84,9 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         }
         wait_next(&references, cfg.wake)?;
         let Some(sample) = references.newest()? else {
+            if stopped(stop) {
+                return Ok(());
+            }
             if references.publishers() == 0 {
                 return Err(ProcError::Runtime(format!(
                     "controller: reference-gen left `{rn}` before the run ended"

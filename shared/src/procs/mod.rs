@@ -101,7 +101,10 @@ pub(crate) fn wait_next<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + '
     match wake {
         Wake::Event => inlet.wait(WAIT_SLICE),
         Wake::Spin => {
+            // Poll again at once, but let another runnable process have the core first: a
+            // machine with fewer cores than spinning processes would otherwise stall the chain.
             std::hint::spin_loop();
+            std::thread::yield_now();
             Ok(())
         }
     }

@@ -79,6 +79,9 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         }
         wait_next(&commands, cfg.wake)?;
         let Some(sample) = commands.newest()? else {
+            if stopped(stop) {
+                return Ok(());
+            }
             if commands.publishers() == 0 {
                 return Err(ProcError::Runtime(format!(
                     "plant-sim: the controller left `{command_name}` before the run ended"

@@ -68,6 +68,8 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
                 if let Some(s) = states.newest()? {
                     newest_state = s.payload().k;
                     *have = true;
+                } else if stopped(stop) {
+                    return Ok(false);
                 } else if states.publishers() == 0 {
                     return Err(ProcError::Runtime(format!(
                         "reference-gen: the plant left `{sn}` before the run ended"
