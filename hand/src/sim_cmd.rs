@@ -27,10 +27,10 @@ pub struct SimArgs {
     #[arg(long)]
     pub in_process: bool,
     /// lockstep | realtime (overrides `ipc.mode`).
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long)]
     pub mode: Option<Mode>,
     /// event | spin (overrides `ipc.wake`).
-    #[arg(long, value_parser = parse_wake)]
+    #[arg(long)]
     pub wake: Option<Wake>,
     /// Service name prefix (overrides `ipc.prefix`).
     #[arg(long)]
@@ -39,37 +39,8 @@ pub struct SimArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Override the configuration's controller variant.
-    #[arg(long, value_parser = parse_variant)]
+    #[arg(long)]
     pub variant: Option<Variant>,
-}
-
-fn parse_variant(s: &str) -> Result<Variant, String> {
-    Variant::ALL
-        .into_iter()
-        .find(|v| v.name() == s)
-        .ok_or_else(|| {
-            let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
-            format!(
-                "unknown variant `{s}`; expected one of {}",
-                names.join(", ")
-            )
-        })
-}
-
-fn parse_mode(s: &str) -> Result<Mode, String> {
-    match s {
-        "lockstep" => Ok(Mode::Lockstep),
-        "realtime" => Ok(Mode::Realtime),
-        _ => Err(format!("unknown mode `{s}`; expected lockstep or realtime")),
-    }
-}
-
-fn parse_wake(s: &str) -> Result<Wake, String> {
-    match s {
-        "event" => Ok(Wake::Event),
-        "spin" => Ok(Wake::Spin),
-        _ => Err(format!("unknown wake-up `{s}`; expected event or spin")),
-    }
 }
 
 /// One paragraph describing a configuration.
@@ -257,10 +228,7 @@ fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
         "--mode".to_string(),
         cfg.mode.name().to_string(),
         "--wake".to_string(),
-        match cfg.wake {
-            Wake::Event => "event".to_string(),
-            Wake::Spin => "spin".to_string(),
-        },
+        cfg.wake.name().to_string(),
     ];
     let started = Instant::now();
     let mut set = ProcessSet::spawn(&[

@@ -65,6 +65,37 @@ impl Mode {
     }
 }
 
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "lockstep" => Ok(Mode::Lockstep),
+            "realtime" => Ok(Mode::Realtime),
+            _ => Err(format!("unknown mode `{s}`; expected lockstep or realtime")),
+        }
+    }
+}
+
+impl Wake {
+    pub fn name(self) -> &'static str {
+        match self {
+            Wake::Event => "event",
+            Wake::Spin => "spin",
+        }
+    }
+}
+
+impl std::str::FromStr for Wake {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "event" => Ok(Wake::Event),
+            "spin" => Ok(Wake::Spin),
+            _ => Err(format!("unknown wake-up `{s}`; expected event or spin")),
+        }
+    }
+}
+
 /// How a process learns that a new sample has arrived.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

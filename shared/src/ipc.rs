@@ -111,29 +111,18 @@ pub fn node(name: &str) -> Result<(Node<Svc>, u64), IpcError> {
 
 type PubSub<T> = publish_subscribe::PortFactory<Svc, T, Stamp>;
 
-/// Open or create the pub-sub service of a stream (retrying briefly when another process is
-/// creating it at the same moment).
-fn open_pubsub<T>(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<PubSub<T>, IpcError>
-where
-    T: Debug + ZeroCopySend + 'static,
-{
+/// Open or create a service, retrying briefly while another process is creating it.
+fn retry_open<S, E: Debug>(
+    bus: &Bus,
+    stream: Stream,
+    what: &'static str,
+    open: impl Fn(&ServiceName) -> Result<S, E>,
+) -> Result<S, IpcError> {
     let name = bus.service_name(stream);
     let sname = ServiceName::new(&name).map_err(|e| svc_err(&name, "bad service name", e))?;
     let mut last = None;
     for _ in 0..50 {
-        match node
-            .service_builder(&sname)
-            .publish_subscribe::<T>()
-            .user_header::<Stamp>()
-            .enable_safe_overflow(!bus.lossless)
-            .history_size(0)
-            .subscriber_max_buffer_size(RECORD_BUFFER)
-            .subscriber_max_borrowed_samples(2)
-            .max_subscribers(MAX_SUBSCRIBERS)
-            .max_publishers(MAX_PUBLISHERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-        {
+        match open(&sname) {
             Ok(s) => return Ok(s),
             Err(e) => {
                 last = Some(e);
@@ -141,42 +130,53 @@ where
             }
         }
     }
-    Err(svc_err(
-        &name,
-        "cannot open or create the publish-subscribe service",
-        last,
-    ))
+    Err(svc_err(&name, what, last))
 }
 
+/// Open or create the pub-sub service of a stream.
+fn open_pubsub<T>(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<PubSub<T>, IpcError>
+where
+    T: Debug + ZeroCopySend + 'static,
+{
+    retry_open(
+        bus,
+        stream,
+        "cannot open or create the publish-subscribe service",
+        |sname| {
+            node.service_builder(sname)
+                .publish_subscribe::<T>()
+                .user_header::<Stamp>()
+                .enable_safe_overflow(!bus.lossless)
+                .history_size(0)
+                .subscriber_max_buffer_size(RECORD_BUFFER)
+                .subscriber_max_borrowed_samples(2)
+                .max_subscribers(MAX_SUBSCRIBERS)
+                .max_publishers(MAX_PUBLISHERS)
+                .max_nodes(MAX_NODES)
+                .open_or_create()
+        },
+    )
+}
+
+/// Open or create the event service paired with a stream.
 fn open_event(
     node: &Node<Svc>,
     bus: &Bus,
     stream: Stream,
 ) -> Result<event::PortFactory<Svc>, IpcError> {
-    let name = bus.service_name(stream);
-    let sname = ServiceName::new(&name).map_err(|e| svc_err(&name, "bad service name", e))?;
-    let mut last = None;
-    for _ in 0..50 {
-        match node
-            .service_builder(&sname)
-            .event()
-            .max_notifiers(MAX_PUBLISHERS)
-            .max_listeners(MAX_SUBSCRIBERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-        {
-            Ok(s) => return Ok(s),
-            Err(e) => {
-                last = Some(e);
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
-    }
-    Err(svc_err(
-        &name,
+    retry_open(
+        bus,
+        stream,
         "cannot open or create the event service",
-        last,
-    ))
+        |sname| {
+            node.service_builder(sname)
+                .event()
+                .max_notifiers(MAX_PUBLISHERS)
+                .max_listeners(MAX_SUBSCRIBERS)
+                .max_nodes(MAX_NODES)
+                .open_or_create()
+        },
+    )
 }
 
 /// The sending end of a stream.

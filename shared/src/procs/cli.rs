@@ -20,30 +20,14 @@ struct Args {
     #[arg(long)]
     prefix: Option<String>,
     /// lockstep | realtime (overrides `ipc.mode`).
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long)]
     mode: Option<Mode>,
     /// event | spin (overrides `ipc.wake`).
-    #[arg(long, value_parser = parse_wake)]
+    #[arg(long)]
     wake: Option<Wake>,
     /// Seconds to wait for the stop request after the last period.
     #[arg(long, default_value_t = 10.0)]
     linger: f64,
-}
-
-fn parse_mode(s: &str) -> Result<Mode, String> {
-    match s {
-        "lockstep" => Ok(Mode::Lockstep),
-        "realtime" => Ok(Mode::Realtime),
-        _ => Err(format!("unknown mode `{s}`; expected lockstep or realtime")),
-    }
-}
-
-fn parse_wake(s: &str) -> Result<Wake, String> {
-    match s {
-        "event" => Ok(Wake::Event),
-        "spin" => Ok(Wake::Spin),
-        _ => Err(format!("unknown wake-up `{s}`; expected event or spin")),
-    }
 }
 
 /// Parse arguments, install the signal handler, run, and map the outcome to an exit code.

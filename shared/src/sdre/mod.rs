@@ -46,6 +46,22 @@ impl Variant {
     }
 }
 
+impl std::str::FromStr for Variant {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Variant::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
+                format!(
+                    "unknown variant `{s}`; expected one of {}",
+                    names.join(", ")
+                )
+            })
+    }
+}
+
 /// Why a controller step failed.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum SdreError {
