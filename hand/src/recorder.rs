@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use shared::clock::monotonic_ns;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
+use shared::latency::Stage;
 use shared::model::MAX_JOINTS;
 use shared::msg::{CommandSample, ReferenceSample, Stamp, StateSample};
 use shared::sdre::Diagnostics;
@@ -57,6 +58,50 @@ pub struct StreamStats {
     pub deadline_misses: u64,
 }
 
+/// Indices of the latency stages.
+pub mod stage {
+    pub const REF_TO_CONTROLLER: usize = 0;
+    pub const CONTROLLER_STEP: usize = 1;
+    pub const CONTROLLER_TOTAL: usize = 2;
+    pub const COMMAND_TO_PLANT: usize = 3;
+    pub const PLANT: usize = 4;
+    pub const END_TO_END: usize = 5;
+    pub const JITTER: usize = 6;
+}
+
+fn stages() -> Vec<Stage> {
+    vec![
+        Stage::new(
+            "reference → controller",
+            "reference published until the controller received it",
+        ),
+        Stage::new(
+            "controller step",
+            "the SDRE step alone (model, Riccati, Lyapunov, exponentials, g)",
+        ),
+        Stage::new(
+            "controller total",
+            "reference received until the command was published",
+        ),
+        Stage::new(
+            "command → plant",
+            "command published until the plant (or bridge) received it",
+        ),
+        Stage::new(
+            "plant",
+            "command received until the plant published the next state",
+        ),
+        Stage::new(
+            "end to end",
+            "reference published until the state answering it was published",
+        ),
+        Stage::new(
+            "reference-gen jitter",
+            "reference published after its absolute deadline (realtime)",
+        ),
+    ]
+}
+
 pub struct Recorder {
     _node: iceoryx2::prelude::Node<Svc>,
     refs: Inlet<ReferenceSample>,
@@ -65,6 +110,10 @@ pub struct Recorder {
     pub ref_rows: Vec<RefRow>,
     pub state_rows: Vec<StateRow>,
     pub cmd_rows: Vec<CmdRow>,
+    /// Publish stamps of the commands by sequence number (for the command → plant stage).
+    cmd_published: Vec<u64>,
+    /// Per-stage latency histograms, filled as samples arrive.
+    pub stages: Vec<Stage>,
 }
 
 impl Recorder {
@@ -82,6 +131,8 @@ impl Recorder {
             ref_rows: Vec::with_capacity(periods),
             state_rows: Vec::with_capacity(periods),
             cmd_rows: Vec::with_capacity(periods),
+            cmd_published: vec![0; periods],
+            stages: stages(),
         })
     }
 
@@ -89,9 +140,12 @@ impl Recorder {
     pub fn poll(&mut self, timeout: Duration) -> Result<()> {
         self.cmds.wait(timeout)?;
         let now = monotonic_ns();
-        let refs = &mut self.ref_rows;
+        let (refs, stg) = (&mut self.ref_rows, &mut self.stages);
         self.refs.drain(|st, r| {
             let p = &r.preview[0];
+            if r.scheduled_ns != 0 {
+                stg[stage::JITTER].record(r.scheduled_ns, st.published_ns);
+            }
             refs.push(RefRow {
                 stamp: *st,
                 received_ns: now,
@@ -104,21 +158,38 @@ impl Recorder {
                 zdd: p.qdd,
             });
         })?;
-        let states = &mut self.state_rows;
-        self.states.drain(|st, s| {
-            states.push(StateRow {
-                stamp: *st,
-                received_ns: now,
-                s: *s,
-            })
-        })?;
-        let cmds = &mut self.cmd_rows;
-        self.cmds.drain(|st, c| {
+        let (cmds, published, st) = (
+            &mut self.cmd_rows,
+            &mut self.cmd_published,
+            &mut self.stages,
+        );
+        self.cmds.drain(|stamp, c| {
             cmds.push(CmdRow {
-                stamp: *st,
+                stamp: *stamp,
                 received_ns: now,
                 c: *c,
-            })
+            });
+            if let Some(slot) = published.get_mut(stamp.seq as usize) {
+                *slot = stamp.published_ns;
+            }
+            st[stage::REF_TO_CONTROLLER].record(c.origin_ns, c.received_ns);
+            st[stage::CONTROLLER_STEP].record_ns(c.solve_ns);
+            st[stage::CONTROLLER_TOTAL].record(c.received_ns, stamp.published_ns);
+        })?;
+        let (states, published, st) = (&mut self.state_rows, &self.cmd_published, &mut self.stages);
+        self.states.drain(|stamp, s| {
+            states.push(StateRow {
+                stamp: *stamp,
+                received_ns: now,
+                s: *s,
+            });
+            if s.command_seq != u64::MAX {
+                if let Some(p) = published.get(s.command_seq as usize) {
+                    st[stage::COMMAND_TO_PLANT].record(*p, s.command_received_ns);
+                }
+                st[stage::PLANT].record(s.command_received_ns, stamp.published_ns);
+                st[stage::END_TO_END].record(s.origin_ns, stamp.published_ns);
+            }
         })?;
         Ok(())
     }

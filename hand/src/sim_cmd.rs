@@ -10,6 +10,7 @@ use clap::Args;
 use serde::Serialize;
 use shared::config::{self, Config, Mode, Wake};
 use shared::ipc::Bus;
+use shared::latency::StageSummary;
 use shared::sdre::Variant;
 use shared::sim::Row;
 use shared::summary::{summarise, RunLabel, Summary};
@@ -103,6 +104,9 @@ pub struct Report {
     /// Periods missing a reference, state or command sample (process runs only).
     pub missing_periods: usize,
     pub failed_steps: usize,
+    /// Per-stage latency (process runs only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub latency: Vec<StageSummary>,
 }
 
 impl Report {
@@ -116,6 +120,9 @@ impl Report {
                     s.stream, s.sent, s.received, s.lost, s.lost_by_consumer, s.deadline_misses
                 );
             }
+        }
+        if !self.latency.is_empty() {
+            print!("{}", shared::latency::table(&self.latency));
         }
         if self.missing_periods > 0 {
             println!(
@@ -186,6 +193,7 @@ fn in_process(cfg: &Config, out: &Path) -> Result<(), Failure> {
         streams: Vec::new(),
         missing_periods: 0,
         failed_steps: 0,
+        latency: Vec::new(),
     };
     report.print();
     write(cfg, out, &rows, &report)?;
@@ -298,6 +306,12 @@ fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
         streams: recorder.stats(),
         missing_periods: missing,
         failed_steps: recorder.failed_steps(),
+        latency: recorder
+            .stages
+            .iter()
+            .map(|s| s.summary())
+            .filter(|s| s.count > 0)
+            .collect(),
     };
     // Whatever happened, keep what was recorded.
     recorder.write_streams(out, cfg.joints()).map_err(runtime)?;

@@ -8,6 +8,7 @@ use thiserror::Error;
 
 use crate::model::{Finger, Link, ModelError};
 use crate::reference::{PerJoint, Reference, MAX_PREVIEW};
+use crate::rt::RtRequest;
 use crate::sdre::{Variant, Weights};
 
 /// A configuration that cannot be used; the message names the file and key at fault.
@@ -43,6 +44,54 @@ pub struct ConfigFile {
     pub run: RunToml,
     #[serde(default)]
     pub ipc: IpcToml,
+    #[serde(default)]
+    pub realtime: RealtimeToml,
+}
+
+/// Real-time setup: defaults for every process, and per-process overrides.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeToml {
+    /// SCHED_FIFO priority 1..=99 for every process (absent or 0: normal scheduling).
+    #[serde(default)]
+    pub priority: Option<u8>,
+    /// CPUs every process is pinned to.
+    #[serde(default)]
+    pub cpus: Option<Vec<usize>>,
+    /// `mlockall` in every process.
+    #[serde(default)]
+    pub lock_memory: Option<bool>,
+    #[serde(default)]
+    pub reference_gen: Option<RtRequest>,
+    #[serde(default)]
+    pub controller: Option<RtRequest>,
+    #[serde(default)]
+    pub plant_sim: Option<RtRequest>,
+    #[serde(default)]
+    pub servo_bridge: Option<RtRequest>,
+    #[serde(default)]
+    pub hand: Option<RtRequest>,
+}
+
+impl RealtimeToml {
+    /// The request of one process (`reference-gen`, `controller`, `plant-sim`, `servo-bridge`,
+    /// `hand`).
+    pub fn request(&self, process: &str) -> RtRequest {
+        let base = RtRequest {
+            priority: self.priority,
+            cpus: self.cpus.clone(),
+            lock_memory: self.lock_memory,
+        };
+        let over = match process {
+            "reference-gen" => self.reference_gen.as_ref(),
+            "controller" => self.controller.as_ref(),
+            "plant-sim" => self.plant_sim.as_ref(),
+            "servo-bridge" => self.servo_bridge.as_ref(),
+            "hand" => self.hand.as_ref(),
+            _ => None,
+        };
+        base.merged(over)
+    }
 }
 
 /// How the process set runs (DESIGN.md §3).

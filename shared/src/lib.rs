@@ -4,6 +4,7 @@
 pub mod clock;
 pub mod config;
 pub mod ipc;
+pub mod latency;
 pub mod linalg;
 pub mod model;
 pub mod msg;
@@ -11,6 +12,7 @@ pub mod plant;
 pub mod procs;
 pub mod record;
 pub mod reference;
+pub mod rt;
 pub mod sdre;
 pub mod sim;
 pub mod summary;

@@ -76,6 +76,8 @@ pub struct StateSample {
     pub origin_ns: u64,
     /// Command samples the producer of this state missed so far (sequence gaps).
     pub commands_lost: u64,
+    /// When the producer received that command (CLOCK_MONOTONIC ns; 0 for the initial state).
+    pub command_received_ns: u64,
 }
 
 /// Command flags.
@@ -133,7 +135,7 @@ mod tests {
         assert_eq!(std::mem::align_of::<CommandSample>(), 8);
         assert_eq!(
             std::mem::size_of::<StateSample>(),
-            8 * 2 + 8 + 16 * MAX_JOINTS + 24
+            8 * 2 + 8 + 16 * MAX_JOINTS + 32
         );
     }
 }

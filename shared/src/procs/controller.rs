@@ -36,7 +36,7 @@ fn refresh(states: &mut Inlet<StateSample>, known: &mut Option<Known>) -> Result
 
 /// Run the controller until the last period's command is sent (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
-    let (cfg, bus) = setup(args)?;
+    let (cfg, bus) = setup("controller", args)?;
     let (node, cleaned) = ipc::node("controller")?;
     let mut references = Inlet::<ReferenceSample>::open(&node, &bus, Stream::Reference, 1)?;
     let mut states = Inlet::<StateSample>::open(&node, &bus, Stream::State, 1)?;

@@ -56,8 +56,9 @@ impl ProcError {
     }
 }
 
-/// The loaded configuration with the overrides applied, and the bus it implies.
-pub fn setup(args: &ProcArgs) -> Result<(Config, Bus), ProcError> {
+/// The loaded configuration with the overrides applied, and the bus it implies; applies the
+/// process's real-time request and reports the outcome in one line.
+pub fn setup(process: &str, args: &ProcArgs) -> Result<(Config, Bus), ProcError> {
     let mut cfg = config::load(&args.config)?;
     if let Some(p) = &args.prefix {
         config::check_name(&args.config, "--prefix", p)?;
@@ -69,6 +70,8 @@ pub fn setup(args: &ProcArgs) -> Result<(Config, Bus), ProcError> {
     if let Some(w) = args.wake {
         cfg.wake = w;
     }
+    let outcome = crate::rt::apply(process, &cfg.source.realtime.request(process));
+    eprintln!("{}", outcome.line);
     let bus = Bus {
         prefix: cfg.prefix.clone(),
         finger: cfg.finger_name.clone(),

@@ -3,6 +3,7 @@
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use crate::clock::monotonic_ns;
 use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
 use crate::msg::{source, CommandSample, ReferenceSample, Stamp, StateSample};
 use crate::plant::Plant;
@@ -12,7 +13,7 @@ use super::{linger, setup, stopped, wait_next, ProcArgs, ProcError};
 
 /// Run plant-sim until the last period has been simulated (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
-    let (cfg, bus) = setup(args)?;
+    let (cfg, bus) = setup("plant-sim", args)?;
     let (node, cleaned) = ipc::node("plant-sim")?;
     let mut commands = Inlet::<CommandSample>::open(&node, &bus, Stream::Command, 1)?;
     let references = Probe::<ReferenceSample>::open(&node, &bus, Stream::Reference)?;
@@ -57,7 +58,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let publish = |states: &mut Outlet<StateSample>,
                    plant: &Plant,
                    k: u64,
-                   cmd: Option<(&Stamp, &CommandSample)>,
+                   cmd: Option<(&Stamp, &CommandSample, u64)>,
                    lost: u64| {
         states.publish(|s| {
             s.k = k;
@@ -66,9 +67,10 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             s.source = source::SIMULATED;
             s.q = plant.q;
             s.qd = plant.qd;
-            s.command_seq = cmd.map_or(u64::MAX, |(st, _)| st.seq);
-            s.origin_ns = cmd.map_or(0, |(_, c)| c.origin_ns);
+            s.command_seq = cmd.map_or(u64::MAX, |(st, _, _)| st.seq);
+            s.origin_ns = cmd.map_or(0, |(_, c, _)| c.origin_ns);
             s.commands_lost = lost;
+            s.command_received_ns = cmd.map_or(0, |(_, _, r)| r);
         })
     };
     publish(&mut states, &plant, 0, None, 0)?;
@@ -89,6 +91,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             }
             continue;
         };
+        let received_ns = monotonic_ns();
         let cmd = *sample.payload();
         let stamp = *sample.user_header();
         drop(sample);
@@ -106,7 +109,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             &mut states,
             &plant,
             next,
-            Some((&stamp, &cmd)),
+            Some((&stamp, &cmd, received_ns)),
             commands.lost,
         )?;
     }

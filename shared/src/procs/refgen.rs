@@ -14,7 +14,7 @@ use super::{linger, setup, stopped, wait_next, ProcArgs, ProcError};
 
 /// Run reference-gen until the last period is published (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
-    let (cfg, bus) = setup(args)?;
+    let (cfg, bus) = setup("reference-gen", args)?;
     let (node, cleaned) = ipc::node("reference-gen")?;
     let mut states = Inlet::<StateSample>::open(&node, &bus, Stream::State, 1)?;
     let commands = Probe::<CommandSample>::open(&node, &bus, Stream::Command)?;
