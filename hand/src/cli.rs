@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
-use crate::failure::{usage, Failure};
+use crate::failure::{runtime, usage, Failure};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -29,8 +29,11 @@ pub enum Command {
     Sim(crate::sim_cmd::SimArgs),
     /// Drive real servos (not built yet).
     Run,
-    /// Latency benchmarks (not built yet).
-    Bench,
+    /// Latency benchmarks.
+    Bench(crate::bench::BenchArgs),
+    /// The echo side of `hand bench ipc` (started by it).
+    #[command(hide = true)]
+    BenchPeer(crate::bench::peer::PeerArgs),
     /// Figures of a run (not built yet).
     Plot,
     /// Live terminal front panel (not built yet).
@@ -65,8 +68,20 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
         Command::Sim(args) => crate::sim_cmd::sim(args),
-        Command::Run | Command::Bench | Command::Plot | Command::Monitor => Err(usage(
-            anyhow::anyhow!("this command is not built yet (see the open issues)"),
-        )),
+        Command::Bench(b) => match b.what {
+            crate::bench::BenchWhat::Ipc(a) => {
+                let report = crate::bench::ipc::run(&a).map_err(runtime)?;
+                print!("{}", report.table());
+                crate::bench::write_json(&a.json, &report).map_err(runtime)
+            }
+            crate::bench::BenchWhat::Loop(a) => {
+                let report = crate::bench::chain::run(&a)?;
+                crate::bench::write_json(&a.json, &report).map_err(runtime)
+            }
+        },
+        Command::BenchPeer(a) => crate::bench::peer::run(&a).map_err(runtime),
+        Command::Run | Command::Plot | Command::Monitor => Err(usage(anyhow::anyhow!(
+            "this command is not built yet (see the open issues)"
+        ))),
     }
 }

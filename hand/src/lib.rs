@@ -1,5 +1,6 @@
 //! The `hand` operator CLI: validate, sim, run, bench, plot, monitor.
 
+pub mod bench;
 pub mod cli;
 pub mod failure;
 pub mod recorder;

@@ -135,6 +135,23 @@ impl Report {
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
+static HANDLER: std::sync::Once = std::sync::Once::new();
+
+/// Install the Ctrl-C/SIGTERM handler once per process (several runs may follow each other).
+fn install_handler() -> Result<(), Failure> {
+    let mut result = Ok(());
+    HANDLER.call_once(|| {
+        result = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
+            .context("installing the signal handler")
+            .map_err(runtime);
+    });
+    result
+}
+
+/// True once Ctrl-C or SIGTERM has been received.
+pub fn interrupted() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
 
 pub fn sim(args: SimArgs) -> Result<(), Failure> {
     let cfg = resolve(&args)?;
@@ -148,7 +165,7 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
     if args.in_process {
         in_process(&cfg, &out)
     } else {
-        processes(&cfg, &out)
+        processes(&cfg, &out).map(|_| ())
     }
 }
 
@@ -212,7 +229,11 @@ enum End {
     Stalled(f64),
 }
 
-fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
+/// Run the process set for `cfg`, record into `out`, print the report and return it.
+pub fn processes(cfg: &Config, out: &Path) -> Result<Report, Failure> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating the output directory {}", out.display()))
+        .map_err(runtime)?;
     let cfg_path = out.join("config.toml");
     let text = toml::to_string_pretty(&cfg.source).map_err(runtime)?;
     std::fs::write(&cfg_path, text)
@@ -225,9 +246,7 @@ fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
     };
     let periods = cfg.steps() + 1;
     let mut recorder = Recorder::open(&bus, periods).map_err(runtime)?;
-    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
-        .context("installing the signal handler")
-        .map_err(runtime)?;
+    install_handler()?;
     let common = vec![
         "--config".to_string(),
         cfg_path.display().to_string(),
@@ -344,7 +363,7 @@ fn processes(cfg: &Config, out: &Path) -> Result<(), Failure> {
                     report.failed_steps
                 )));
             }
-            Ok(())
+            Ok(report)
         }
         End::Interrupted => {
             let st: Vec<String> = statuses

@@ -1,0 +1,38 @@
+//! `hand bench`: latency benchmarks of the transport (`ipc`) and of the whole chain (`loop`).
+
+pub mod chain;
+pub mod ipc;
+pub mod machine;
+pub mod peer;
+pub mod transport;
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub what: BenchWhat,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchWhat {
+    /// One-way and round-trip latency between two processes: iceoryx2, a Unix domain socket and
+    /// UDP on loopback, each with event (blocking) and spin wake-up.
+    Ipc(ipc::IpcArgs),
+    /// The real process set in realtime mode at a rate: the per-stage latency table, deadline
+    /// misses, lost samples; `--find-max-rate` searches the highest clean rate.
+    Loop(chain::LoopArgs),
+}
+
+/// Where to write the JSON report, if asked.
+pub fn write_json<T: serde::Serialize>(path: &Option<PathBuf>, value: &T) -> anyhow::Result<()> {
+    if let Some(p) = path {
+        let text = serde_json::to_string_pretty(value)?;
+        std::fs::write(p, text + "\n")
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
