@@ -18,6 +18,31 @@ use thiserror::Error;
 use crate::clock::monotonic_ns;
 use crate::msg::Stamp;
 
+thread_local! {
+    static IN_TRANSPORT: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// True while the calling thread is inside an iceoryx2 call made by this module (so an
+/// allocation test can tell iceoryx2's allocations from the project's own).
+pub fn in_transport() -> bool {
+    IN_TRANSPORT.try_with(|c| c.get()).unwrap_or(false)
+}
+
+struct Transport;
+
+impl Transport {
+    fn enter() -> Self {
+        let _ = IN_TRANSPORT.try_with(|c| c.set(true));
+        Transport
+    }
+}
+
+impl Drop for Transport {
+    fn drop(&mut self) {
+        let _ = IN_TRANSPORT.try_with(|c| c.set(false));
+    }
+}
+
 /// The service flavour used everywhere: inter-process, single-threaded ports.
 pub type Svc = ipc::Service;
 
@@ -228,10 +253,12 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
     /// Loan a sample, default it in place, let `fill` write the payload in place, stamp it and
     /// send it, then wake the listeners. Returns the sequence number used.
     pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, IpcError> {
+        let t = Transport::enter();
         let mut sample = self
             .publisher
             .loan_uninit()
             .map_err(|e| svc_err(&self.name, "cannot loan a sample", e))?;
+        drop(t);
         // SAFETY: placement_default initialises every field of the payload in place (the types
         // are plain old data); only then is the sample marked initialised.
         let mut sample = unsafe {
@@ -239,6 +266,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             sample.assume_init()
         };
         fill(sample.payload_mut());
+        let _t = Transport::enter();
         let seq = self.seq;
         *sample.user_header_mut() = Stamp {
             seq,
@@ -323,6 +351,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
 
     /// Receive everything pending and return the newest sample (older ones are released).
     pub fn newest(&mut self) -> Result<Option<Sample<Svc, T, Stamp>>, IpcError> {
+        let _t = Transport::enter();
         let mut newest = None;
         loop {
             match self.subscriber.receive() {
@@ -357,6 +386,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
     /// Block until the stream's publisher signals (or `timeout`), draining the wake-ups. A
     /// zero timeout only drains (iceoryx2's socket-based wait would block forever on zero).
     pub fn wait(&self, timeout: Duration) -> Result<(), IpcError> {
+        let _t = Transport::enter();
         let r = if timeout.is_zero() {
             self.listener.try_wait(|_| {})
         } else {

@@ -10,7 +10,7 @@ use crate::model::MAX_JOINTS;
 use crate::msg::{flags, CommandSample, ReferenceSample, StateSample};
 use crate::sdre::{AnyTracker, StepInput};
 
-use super::{linger, setup, stopped, wait_next, ProcArgs, ProcError};
+use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
 
 /// The newest state the controller knows.
 #[derive(Clone, Copy)]
@@ -78,6 +78,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let mut last_tau = [0.0; MAX_JOINTS];
     let mut misses = 0u64;
     let mut failures = 0u64;
+    let guard = LoopGuard::enter();
     loop {
         if stopped(stop) {
             return Ok(());
@@ -169,6 +170,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             break;
         }
     }
+    drop(guard);
     eprintln!(
         "controller: done: {} commands sent, {} references received ({} lost), {} states lost, {} deadline misses, {} failed steps",
         commands.sent(),

@@ -80,6 +80,32 @@ pub fn setup(process: &str, args: &ProcArgs) -> Result<(Config, Bus), ProcError>
     Ok((cfg, bus))
 }
 
+thread_local! {
+    static IN_LOOP: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// True while the calling thread is inside a process's periodic loop (what the allocation test
+/// of the loops watches).
+pub fn in_periodic_loop() -> bool {
+    IN_LOOP.try_with(|c| c.get()).unwrap_or(false)
+}
+
+/// Marks the calling thread as inside its periodic loop until dropped.
+pub(crate) struct LoopGuard;
+
+impl LoopGuard {
+    pub(crate) fn enter() -> Self {
+        IN_LOOP.with(|c| c.set(true));
+        LoopGuard
+    }
+}
+
+impl Drop for LoopGuard {
+    fn drop(&mut self) {
+        let _ = IN_LOOP.try_with(|c| c.set(false));
+    }
+}
+
 /// Poll interval of blocking waits, so a stop request is seen quickly.
 pub const WAIT_SLICE: Duration = Duration::from_millis(10);
 

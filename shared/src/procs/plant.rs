@@ -9,7 +9,7 @@ use crate::msg::{source, CommandSample, ReferenceSample, Stamp, StateSample};
 use crate::plant::Plant;
 use crate::sim::time_of;
 
-use super::{linger, setup, stopped, wait_next, ProcArgs, ProcError};
+use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
 
 /// Run plant-sim until the last period has been simulated (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
@@ -75,6 +75,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     };
     publish(&mut states, &plant, 0, None, 0)?;
     let mut next = 0u64; // the command period we expect
+    let guard = LoopGuard::enter();
     while next <= last {
         if stopped(stop) {
             return Ok(());
@@ -113,6 +114,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             commands.lost,
         )?;
     }
+    drop(guard);
     eprintln!(
         "plant-sim: done: {} states sent, {} commands received, {} lost",
         states.sent(),

@@ -10,7 +10,7 @@ use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
 use crate::msg::{CommandSample, ReferenceSample, StateSample};
 use crate::sim::time_of;
 
-use super::{linger, setup, stopped, wait_next, ProcArgs, ProcError};
+use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
 
 /// Run reference-gen until the last period is published (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
@@ -83,6 +83,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     }
     let start_ns = monotonic_ns() + period_ns;
     let mut misses = 0u64;
+    let guard = LoopGuard::enter();
     for k in 0..=last {
         if stopped(stop) {
             return Ok(());
@@ -120,6 +121,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             r.last_k = last;
         })?;
     }
+    drop(guard);
     eprintln!(
         "reference-gen: done: {} references sent, {} deadline misses",
         references.sent(),

@@ -1,0 +1,104 @@
+//! The periodic loops of reference-gen, controller and plant-sim: the three processes' logic
+//! runs here on three threads over real iceoryx2 services, under a counting allocator that
+//! counts what a thread allocates while inside its periodic loop, apart for what iceoryx2
+//! allocates inside its own calls.
+//!
+//! The project's code in the loops allocates nothing (asserted). iceoryx2 0.10 itself does:
+//! `Publisher::loan_uninit` boxes one `Rc` per sample (upstream issue eclipse-iceoryx/iceoryx2#101,
+//! "Introduce `Rc` with custom allocator"), and its receive/wait path allocates now and then;
+//! those counts are printed and bounded below, so a change in them is seen.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use shared::procs::{controller, plant, refgen, ProcArgs};
+
+struct Counting;
+static IN_LOOPS: AtomicUsize = AtomicUsize::new(0);
+static IN_ICEORYX2: AtomicUsize = AtomicUsize::new(0);
+
+fn note() {
+    if shared::procs::in_periodic_loop() {
+        if shared::ipc::in_transport() {
+            IN_ICEORYX2.fetch_add(1, Ordering::SeqCst);
+        } else {
+            IN_LOOPS.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn run_set(mode: &str) {
+    let dir = std::env::temp_dir().join(format!("hand-loops-{mode}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/index-sine-preview.toml"
+    ))
+    .unwrap()
+    .replace("duration = 10.0", "duration = 1.0");
+    let cfg = dir.join("c.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let args = ProcArgs {
+        config: cfg,
+        prefix: Some(format!("loops-{mode}-{}", std::process::id())),
+        mode: Some(mode.parse().unwrap()),
+        wake: None,
+        linger: 1.0,
+    };
+    static STOP: AtomicBool = AtomicBool::new(false);
+    let before = IN_LOOPS.load(Ordering::SeqCst);
+    let iox_before = IN_ICEORYX2.load(Ordering::SeqCst);
+    std::thread::scope(|s| {
+        let a = s.spawn(|| plant::run(&args, &STOP));
+        let b = s.spawn(|| controller::run(&args, &STOP));
+        let c = s.spawn(|| refgen::run(&args, &STOP));
+        for (name, h) in [("plant-sim", a), ("controller", b), ("reference-gen", c)] {
+            h.join().unwrap().unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+    });
+    let after = IN_LOOPS.load(Ordering::SeqCst);
+    let iox = IN_ICEORYX2.load(Ordering::SeqCst) - iox_before;
+    // 1001 periods: 1000 states, 1001 commands and 1001 references published in the loops.
+    let published = 3002;
+    println!(
+        "{mode}: iceoryx2 allocated {iox} times inside the loops for {published} published samples"
+    );
+    assert_eq!(
+        after - before,
+        0,
+        "{mode}: the project's code allocated {} times inside the periodic loops",
+        after - before
+    );
+    // Reference-gen publishes every period in both modes.
+    assert!(
+        iox >= 1001,
+        "iceoryx2's per-loan allocation is gone: tighten this test"
+    );
+    assert!(
+        iox <= 2 * published,
+        "iceoryx2 allocates more than before: {iox}"
+    );
+}
+
+#[test]
+fn the_project_code_in_the_process_loops_does_not_allocate() {
+    run_set("lockstep");
+    run_set("realtime");
+}

@@ -1,0 +1,115 @@
+//! `hand bench`: the commands run end to end and report what they promise (no assertion on the
+//! figures themselves: they are measurements).
+
+use std::process::Command;
+
+use hand_tests::{bin, root, scratch};
+
+fn hand(args: &[&str]) -> std::process::Output {
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap();
+    println!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+#[test]
+fn bench_ipc_measures_every_transport_and_wake_up() {
+    let dir = scratch("bench-ipc");
+    let json = dir.join("ipc.json");
+    let o = hand(&[
+        "bench",
+        "ipc",
+        "--samples",
+        "2000",
+        "--warmup",
+        "100",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("machine:") && out.contains("real-time:"),
+        "{out}"
+    );
+    assert!(out.contains("unix-socket / iceoryx2 one-way"), "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cases = v["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 6);
+    for c in cases {
+        assert_eq!(c["one_way"]["count"], 2000, "{c}");
+        assert_eq!(c["round_trip"]["count"], 2000, "{c}");
+        assert_eq!(
+            c["payload_bytes"],
+            std::mem::size_of::<shared::msg::CommandSample>()
+        );
+        for k in [
+            "p50_us",
+            "p90_us",
+            "p99_us",
+            "p99_9_us",
+            "p99_99_us",
+            "max_us",
+        ] {
+            assert!(c["round_trip"][k].as_f64().unwrap() > 0.0, "{k} in {c}");
+        }
+    }
+    let o = hand(&["bench", "ipc", "--transports", "carrier-pigeon"]);
+    assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn bench_loop_reports_the_stage_table() {
+    let dir = scratch("bench-loop");
+    let json = dir.join("loop.json");
+    let o = hand(&[
+        "bench",
+        "loop",
+        "--rate",
+        "1000",
+        "--duration",
+        "1",
+        "--prefix",
+        &format!("bl-{}", std::process::id()),
+        "--out",
+        dir.join("runs").to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    // A run with deadline misses is still a successful benchmark.
+    assert!(o.status.success(), "{err}");
+    for stage in [
+        "reference → controller",
+        "controller step",
+        "command → plant",
+        "end to end",
+        "reference-gen jitter",
+    ] {
+        assert!(out.contains(stage), "{stage} missing: {out}");
+    }
+    assert!(
+        err.contains("real-time:"),
+        "each process reports its real-time setup: {err}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["trials"].as_array().unwrap().len(), 1);
+    assert_eq!(v["trials"][0]["rate_hz"], 1000.0);
+    assert!(
+        v["trials"][0]["report"]["latency"]
+            .as_array()
+            .unwrap()
+            .len()
+            >= 6
+    );
+}
