@@ -34,8 +34,11 @@ pub enum Command {
     /// The echo side of `hand bench ipc` (started by it).
     #[command(hide = true)]
     BenchPeer(crate::bench::peer::PeerArgs),
-    /// Figures of a run (not built yet).
-    Plot,
+    /// PNG figures of a run, written next to it.
+    Plot {
+        /// A run directory (with trajectory.csv).
+        run_dir: PathBuf,
+    },
     /// Live terminal front panel (not built yet).
     Monitor,
 }
@@ -80,7 +83,19 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             }
         },
         Command::BenchPeer(a) => crate::bench::peer::run(&a).map_err(runtime),
-        Command::Run | Command::Plot | Command::Monitor => Err(usage(anyhow::anyhow!(
+        Command::Plot { run_dir } => {
+            if !run_dir.join("trajectory.csv").exists() {
+                return Err(usage(anyhow::anyhow!(
+                    "{} is not a run directory (no trajectory.csv)",
+                    run_dir.display()
+                )));
+            }
+            for p in crate::plot::plot_run(&run_dir).map_err(runtime)? {
+                println!("wrote {}", p.display());
+            }
+            Ok(())
+        }
+        Command::Run | Command::Monitor => Err(usage(anyhow::anyhow!(
             "this command is not built yet (see the open issues)"
         ))),
     }

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod cli;
 pub mod failure;
+pub mod plot;
 pub mod recorder;
 pub mod sim_cmd;
 pub mod supervise;

@@ -340,6 +340,7 @@ impl Recorder {
             "command_seq",
             "origin_ns",
             "commands_lost",
+            "command_received_ns",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -363,6 +364,7 @@ impl Recorder {
                 cmd_seq,
                 s.origin_ns.to_string(),
                 s.commands_lost.to_string(),
+                s.command_received_ns.to_string(),
             ];
             rec.extend(s.q[..n].iter().chain(&s.qd[..n]).map(|v| f(*v)));
             w.write_record(&rec)?;

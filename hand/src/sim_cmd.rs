@@ -162,11 +162,23 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
     std::fs::create_dir_all(&out)
         .with_context(|| format!("creating the output directory {}", out.display()))
         .map_err(runtime)?;
-    if args.in_process {
+    let result = if args.in_process {
         in_process(&cfg, &out)
     } else {
         processes(&cfg, &out).map(|_| ())
+    };
+    // Figures of whatever was recorded, also after a failed run.
+    if out.join("trajectory.csv").exists() {
+        match crate::plot::plot_run(&out) {
+            Ok(paths) => {
+                for p in paths {
+                    println!("figure {}", p.display());
+                }
+            }
+            Err(e) => eprintln!("hand: warning: could not draw the figures: {e:#}"),
+        }
     }
+    result
 }
 
 fn label(cfg: &Config) -> RunLabel<'_> {

@@ -1,0 +1,113 @@
+//! `hand plot` and the figures `hand sim` draws: valid PNGs of the expected size whose plot
+//! area is not blank.
+
+use std::path::Path;
+use std::process::Command;
+
+use hand_tests::{bin, root, scratch};
+
+fn hand(args: &[&str]) -> std::process::Output {
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap();
+    println!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// Decode a PNG; return (width, height, fraction of non-white pixels in the central 60 %).
+fn inspect(path: &Path) -> (u32, u32, f64) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let (w, h) = (info.width, info.height);
+    let channels = info.color_type.samples();
+    let mut ink = 0usize;
+    let mut total = 0usize;
+    for y in (h / 5)..(h * 4 / 5) {
+        for x in (w / 5)..(w * 4 / 5) {
+            let i = (y as usize * w as usize + x as usize) * channels;
+            let px = &buf[i..i + 3];
+            total += 1;
+            if px.iter().any(|c| *c < 200) {
+                ink += 1;
+            }
+        }
+    }
+    (w, h, ink as f64 / total as f64)
+}
+
+fn short_config(dir: &Path, name: &str, duration: f64) -> String {
+    let text = std::fs::read_to_string(root().join("configs").join(format!("{name}.toml")))
+        .unwrap()
+        .replace("duration = 10.0", &format!("duration = {duration:?}"));
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn sim_draws_the_run_figures() {
+    let dir = scratch("plot-inproc");
+    let cfg = short_config(&dir, "index-sine-preview", 2.0);
+    let out = dir.join("run");
+    let o = hand(&[
+        "sim",
+        "--in-process",
+        "--config",
+        &cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for fig in ["angles", "errors", "torques"] {
+        let p = out.join(format!("{fig}.png"));
+        assert!(
+            stdout.contains(&format!("figure {}", p.display())),
+            "{stdout}"
+        );
+        let (w, h, ink) = inspect(&p);
+        // Three joints: three panels of 300 px plus the title band.
+        assert_eq!((w, h), (1200, 3 * 300 + 60), "{fig}");
+        assert!(ink > 0.01, "{fig}: plot area blank ({ink})");
+    }
+    // In-process runs have no latency data.
+    assert!(!out.join("latency.png").exists());
+    // Drawing again from the directory gives the same files.
+    let o = hand(&["plot", out.to_str().unwrap()]);
+    assert!(o.status.success());
+    let o = hand(&["plot", dir.join("nowhere").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn process_runs_add_latency_and_jitter() {
+    let dir = scratch("plot-rt");
+    let cfg = short_config(&dir, "thumb-sine-preview", 1.0);
+    let out = dir.join("run");
+    let prefix = format!("plot-{}", std::process::id());
+    let o = hand(&[
+        "sim",
+        "--mode",
+        "realtime",
+        "--prefix",
+        &prefix,
+        "--config",
+        &cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    for (fig, height) in [("angles", 660), ("latency", 700), ("jitter", 360)] {
+        let (w, h, ink) = inspect(&out.join(format!("{fig}.png")));
+        assert_eq!((w, h), (1200, height), "{fig}");
+        assert!(ink > 0.005, "{fig}: plot area blank ({ink})");
+    }
+}
