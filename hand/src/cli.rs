@@ -39,8 +39,8 @@ pub enum Command {
         /// A run directory (with trajectory.csv).
         run_dir: PathBuf,
     },
-    /// Live terminal front panel (not built yet).
-    Monitor,
+    /// Live terminal front panel of a running process set.
+    Monitor(crate::monitor::MonitorArgs),
 }
 
 /// Parse, run, report; returns the process exit code.
@@ -95,7 +95,8 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Run | Command::Monitor => Err(usage(anyhow::anyhow!(
+        Command::Monitor(a) => crate::monitor::run(&a).map_err(runtime),
+        Command::Run => Err(usage(anyhow::anyhow!(
             "this command is not built yet (see the open issues)"
         ))),
     }

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod cli;
 pub mod failure;
+pub mod monitor;
 pub mod plot;
 pub mod recorder;
 pub mod sim_cmd;

@@ -330,6 +330,48 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
         })
     }
 
+    /// Subscribe passively to an existing stream, demanding nothing of its settings (a monitor
+    /// must neither create a service nor impose its quality of service). Fails while the
+    /// service does not exist.
+    pub fn open_existing(
+        node: &Node<Svc>,
+        bus: &Bus,
+        stream: Stream,
+        buffer: usize,
+    ) -> Result<Self, IpcError> {
+        let _t = Transport::enter();
+        let name = bus.service_name(stream);
+        let sname = ServiceName::new(&name).map_err(|e| svc_err(&name, "bad service name", e))?;
+        let service = node
+            .service_builder(&sname)
+            .publish_subscribe::<T>()
+            .user_header::<Stamp>()
+            .open()
+            .map_err(|e| svc_err(&name, "cannot open the publish-subscribe service", e))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, RECORD_BUFFER))
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the subscriber", e))?;
+        let listener = node
+            .service_builder(&sname)
+            .event()
+            .open()
+            .map_err(|e| svc_err(&name, "cannot open the event service", e))?
+            .listener_builder()
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the listener", e))?;
+        Ok(Inlet {
+            name,
+            service,
+            subscriber,
+            listener,
+            next_seq: None,
+            received: 0,
+            lost: 0,
+        })
+    }
+
     pub fn name(&self) -> &str {
         &self.name
     }

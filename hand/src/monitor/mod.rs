@@ -1,0 +1,239 @@
+//! `hand monitor`: a terminal front panel (ratatui) that subscribes passively to a running
+//! process set. It neither creates services nor imposes settings, attaches when the set appears,
+//! lets go when it stops (so a restarted set is free to choose its mode), and exits on `q`,
+//! Esc or Ctrl-C with the terminal restored.
+
+pub mod draw;
+pub mod state;
+
+use std::io::Stdout;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use crossterm::event::{self, Event, KeyCode, KeyModifiers};
+use crossterm::terminal::{
+    disable_raw_mode, enable_raw_mode, EnterAlternateScreen, LeaveAlternateScreen,
+};
+use ratatui::backend::CrosstermBackend;
+use ratatui::Terminal;
+use shared::ipc::{self, Bus, Inlet, Stream, Svc};
+use shared::msg::{CommandSample, ReferenceSample, StateSample};
+
+use draw::Liveness;
+use state::MonitorState;
+
+#[derive(Debug, Args)]
+pub struct MonitorArgs {
+    /// Service prefix of the set to watch.
+    #[arg(long, default_value = "hand")]
+    pub prefix: String,
+    /// Finger name in the service names.
+    #[arg(long, default_value = "thumb")]
+    pub finger: String,
+    /// Control period of the set, for decimating the charts (s).
+    #[arg(long, default_value_t = 0.001)]
+    pub period: f64,
+}
+
+/// The passive subscriptions, present while the set runs.
+struct Attached {
+    refs: Inlet<ReferenceSample>,
+    states: Inlet<StateSample>,
+    cmds: Inlet<CommandSample>,
+    quiet_since: Option<Instant>,
+}
+
+fn attach(node: &iceoryx2::prelude::Node<Svc>, bus: &Bus) -> Option<Attached> {
+    Some(Attached {
+        refs: Inlet::open_existing(node, bus, Stream::Reference, 64).ok()?,
+        states: Inlet::open_existing(node, bus, Stream::State, 64).ok()?,
+        cmds: Inlet::open_existing(node, bus, Stream::Command, 64).ok()?,
+        quiet_since: None,
+    })
+}
+
+struct TerminalGuard(Terminal<CrosstermBackend<Stdout>>);
+
+impl Drop for TerminalGuard {
+    fn drop(&mut self) {
+        let _ = disable_raw_mode();
+        let _ = crossterm::execute!(self.0.backend_mut(), LeaveAlternateScreen);
+        let _ = self.0.show_cursor();
+    }
+}
+
+pub fn run(args: &MonitorArgs) -> Result<()> {
+    let bus = Bus {
+        prefix: args.prefix.clone(),
+        finger: args.finger.clone(),
+        lossless: false,
+    };
+    let (node, _) = ipc::node("hand-monitor")?;
+    enable_raw_mode().context("the monitor needs a terminal")?;
+    let mut stdout = std::io::stdout();
+    crossterm::execute!(stdout, EnterAlternateScreen)?;
+    let mut term = TerminalGuard(Terminal::new(CrosstermBackend::new(stdout))?);
+    let header = format!("{}/{}", args.prefix, args.finger);
+    let mut st = MonitorState::new(args.period);
+    let mut attached: Option<Attached> = None;
+    let mut last_draw = Instant::now() - Duration::from_secs(1);
+    let mut last_attach_try = Instant::now() - Duration::from_secs(1);
+    loop {
+        // Drain often (a lockstep set must never wait for the monitor), draw at 20 Hz.
+        if attached.is_none() && last_attach_try.elapsed() >= Duration::from_millis(250) {
+            last_attach_try = Instant::now();
+            attached = attach(&node, &bus);
+            if attached.is_some() {
+                st = MonitorState::new(args.period);
+            }
+        }
+        let live = if let Some(a) = attached.as_mut() {
+            let s = &mut st;
+            a.refs.drain(|h, r| s.on_reference(h, r))?;
+            a.cmds.drain(|h, c| s.on_command(h, c))?;
+            a.states.drain(|h, x| s.on_state(h, x))?;
+            st.lost_by_monitor = a.refs.lost + a.states.lost + a.cmds.lost;
+            let live = Liveness {
+                reference_gen: a.refs.publishers() > 0,
+                controller: a.cmds.publishers() > 0,
+                plant: a.states.publishers() > 0,
+            };
+            // The set has stopped: let go of its services after a second without publishers.
+            if !(live.reference_gen || live.controller || live.plant) {
+                let since = *a.quiet_since.get_or_insert_with(Instant::now);
+                if since.elapsed() > Duration::from_secs(1) {
+                    attached = None;
+                }
+            } else {
+                a.quiet_since = None;
+            }
+            live
+        } else {
+            Liveness::default()
+        };
+        if last_draw.elapsed() >= Duration::from_millis(50) {
+            last_draw = Instant::now();
+            st.compact();
+            let status = if attached.is_some() {
+                header.clone()
+            } else {
+                format!("{header} (waiting for the process set)")
+            };
+            term.0.draw(|f| draw::draw(f, &st, &live, &status))?;
+        }
+        if event::poll(Duration::from_millis(1))? {
+            if let Event::Key(k) = event::read()? {
+                let ctrl_c =
+                    k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+                if ctrl_c || matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) {
+                    break;
+                }
+            }
+        }
+        if crate::sim_cmd::interrupted() {
+            break;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ratatui::backend::TestBackend;
+    use shared::msg::Stamp;
+
+    fn feed(st: &mut MonitorState, periods: u64) {
+        for k in 0..periods {
+            let t = k as f64 * 0.001;
+            let mut r: ReferenceSample = zeroed_sample();
+            r.k = k;
+            r.t = t;
+            r.joints = 2;
+            r.preview[0].q = [t.sin(), t.sin(), 0.0, 0.0];
+            r.scheduled_ns = 1_000 + k * 1_000_000;
+            let rs = Stamp {
+                seq: k,
+                published_ns: r.scheduled_ns + 20_000,
+            };
+            st.on_reference(&rs, &r);
+            let mut c: CommandSample = zeroed_sample();
+            c.k = k;
+            c.t = t;
+            c.solve_ns = 9_000;
+            st.on_command(
+                &Stamp {
+                    seq: k,
+                    published_ns: 0,
+                },
+                &c,
+            );
+            let mut s: StateSample = zeroed_sample();
+            s.k = k;
+            s.t = t;
+            s.joints = 2;
+            s.q = [0.9 * t.sin(), t.sin(), 0.0, 0.0];
+            s.origin_ns = rs.published_ns;
+            st.on_state(
+                &Stamp {
+                    seq: k,
+                    published_ns: rs.published_ns + 80_000,
+                },
+                &s,
+            );
+        }
+    }
+
+    /// Zeroed samples built through their in-place defaults.
+    fn zeroed_sample<T: iceoryx2::prelude::PlacementDefault>() -> T {
+        let mut v = std::mem::MaybeUninit::<T>::uninit();
+        // SAFETY: placement_default initialises every field (plain data).
+        unsafe {
+            T::placement_default(v.as_mut_ptr());
+            v.assume_init()
+        }
+    }
+
+    #[test]
+    fn draws_recorded_samples() {
+        let mut st = MonitorState::new(0.001);
+        feed(&mut st, 3000);
+        st.compact();
+        assert_eq!(st.joints, 2);
+        assert!(!st.error[0].is_empty() && !st.e2e_us.is_empty() && !st.jitter_us.is_empty());
+        let (t, last_err) = *st.error[0].back().unwrap();
+        assert!(t > 2.99);
+        assert!((last_err - (0.1 * t.sin()).to_degrees()).abs() < 1e-9);
+        assert!((st.e2e_us.back().unwrap().1 - 80.0).abs() < 1e-9);
+        let mut term = Terminal::new(TestBackend::new(140, 40)).unwrap();
+        let live = Liveness {
+            reference_gen: true,
+            controller: true,
+            plant: false,
+        };
+        term.draw(|f| draw::draw(f, &st, &live, "hand/thumb"))
+            .unwrap();
+        let text: String = term
+            .backend()
+            .buffer()
+            .content()
+            .iter()
+            .map(|c| c.symbol())
+            .collect();
+        for needle in [
+            "hand monitor",
+            "joint 1 angle",
+            "joint 2 error",
+            "controller step 9.0 µs",
+            "end to end 80.0 µs",
+            "reference-gen jitter 20.0 µs",
+            "● controller",
+            "○ plant",
+        ] {
+            assert!(text.contains(needle), "{needle} not drawn");
+        }
+        // The charts are drawn (Braille dots present).
+        assert!(text.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c)));
+    }
+}

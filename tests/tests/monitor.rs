@@ -1,0 +1,188 @@
+//! `hand monitor` in a pseudo-terminal against a live realtime run: it attaches, updates, and
+//! exits cleanly on `q` with the terminal restored.
+
+use std::io::{Read, Write};
+use std::os::fd::{FromRawFd, OwnedFd};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use hand_tests::{bin, root, scratch};
+
+/// A pseudo-terminal pair of 140×45 cells.
+fn pty() -> (std::fs::File, OwnedFd) {
+    let (mut master, mut slave) = (0, 0);
+    let ws = libc::winsize {
+        ws_row: 45,
+        ws_col: 140,
+        ws_xpixel: 0,
+        ws_ypixel: 0,
+    };
+    // SAFETY: openpty writes two descriptors we then own.
+    let r = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+            &ws,
+        )
+    };
+    assert_eq!(r, 0, "openpty");
+    // SAFETY: the descriptors are fresh and owned by nobody else.
+    unsafe {
+        (
+            std::fs::File::from_raw_fd(master),
+            OwnedFd::from_raw_fd(slave),
+        )
+    }
+}
+
+/// What the terminal shows now, from everything the program wrote (a vt100 emulator).
+fn text(raw: &str) -> String {
+    let mut parser = vt100::Parser::new(45, 140, 0);
+    parser.process(raw.as_bytes());
+    parser.screen().contents()
+}
+
+fn wait_for(screen: &Arc<Mutex<String>>, what: &str, guard: Duration) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < guard {
+        if text(&screen.lock().unwrap()).contains(what) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    false
+}
+
+#[test]
+fn monitor_follows_a_live_run_and_quits_cleanly() {
+    let dir = scratch("monitor");
+    let prefix = format!("mon-{}", std::process::id());
+    let cfg = dir.join("c.toml");
+    let text = std::fs::read_to_string(root().join("configs/thumb-sine-preview.toml"))
+        .unwrap()
+        .replace("duration = 10.0", "duration = 6.0");
+    std::fs::write(&cfg, text).unwrap();
+    let (mut master, slave) = pty();
+    let mut monitor = Command::new(bin("hand"))
+        .args(["monitor", "--prefix", &prefix, "--finger", "thumb"])
+        .stdin(Stdio::from(slave.try_clone().unwrap()))
+        .stdout(Stdio::from(slave.try_clone().unwrap()))
+        .stderr(Stdio::from(slave))
+        .env("TERM", "xterm-256color")
+        .spawn()
+        .unwrap();
+    let screen = Arc::new(Mutex::new(String::new()));
+    let reader = {
+        let screen = screen.clone();
+        let mut m = master.try_clone().unwrap();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 8192];
+            while let Ok(n) = m.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                screen
+                    .lock()
+                    .unwrap()
+                    .push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+        })
+    };
+    // Started before the set: it waits.
+    assert!(
+        wait_for(
+            &screen,
+            "waiting for the process set",
+            Duration::from_secs(10)
+        ),
+        "monitor did not start: {:?}",
+        screen.lock().unwrap().chars().take(600).collect::<String>()
+    );
+    let mut sim = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "sim",
+            "--mode",
+            "realtime",
+            "--prefix",
+            &prefix,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+        ])
+        .arg(dir.join("run"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Attached and updating: every process alive, time advancing past 1 s.
+    assert!(
+        wait_for(&screen, "● controller", Duration::from_secs(20)),
+        "monitor never saw the controller"
+    );
+    assert!(
+        wait_for(&screen, "t = 1.", Duration::from_secs(20)),
+        "monitor did not update"
+    );
+    assert!(sim.wait().unwrap().success());
+    // The set is gone: the monitor survives and waits again.
+    screen.lock().unwrap().clear();
+    assert!(
+        wait_for(
+            &screen,
+            "waiting for the process set",
+            Duration::from_secs(10)
+        ),
+        "monitor did not let go"
+    );
+    // A restarted set, now in lockstep: the monitor attaches again and imposes nothing on it.
+    let again = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "sim",
+            "--mode",
+            "lockstep",
+            "--prefix",
+            &prefix,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+        ])
+        .arg(dir.join("run2"))
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert!(
+        wait_for(&screen, "t = 6.00", Duration::from_secs(10)),
+        "monitor did not follow the restarted set"
+    );
+    master.write_all(b"q").unwrap();
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = monitor.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "monitor did not quit on q"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "monitor exit: {status}");
+    drop(master);
+    let _ = reader.join();
+    // Alternate screen left and cursor shown again: the terminal is restored.
+    let out = screen.lock().unwrap().clone();
+    assert!(out.contains("\x1b[?1049l"), "alternate screen not left");
+    assert!(
+        shared::ipc::services_under(&prefix).unwrap().is_empty(),
+        "services left behind"
+    );
+}
