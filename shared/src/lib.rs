@@ -14,5 +14,6 @@ pub mod record;
 pub mod reference;
 pub mod rt;
 pub mod sdre;
+pub mod servo;
 pub mod sim;
 pub mod summary;
