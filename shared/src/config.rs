@@ -10,6 +10,8 @@ use crate::model::{Finger, Link, ModelError};
 use crate::reference::{PerJoint, Reference, MAX_PREVIEW};
 use crate::rt::RtRequest;
 use crate::sdre::{Variant, Weights};
+use crate::servo::emulator::BoardKind;
+use crate::servo::mapping::ChannelMap;
 
 /// A configuration that cannot be used; the message names the file and key at fault.
 #[derive(Debug, Error)]
@@ -46,6 +48,61 @@ pub struct ConfigFile {
     pub ipc: IpcToml,
     #[serde(default)]
     pub realtime: RealtimeToml,
+    #[serde(default)]
+    pub servo: ServoToml,
+}
+
+/// What the bridge does after a long silence of the controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Silence {
+    /// Stop driving the servos (Maestro target 0, SSC-32 pulse 0).
+    Release,
+    /// Drive every channel to its neutral pulse.
+    Park,
+}
+
+/// The servo bridge: board, port and channel table (DESIGN.md §6–7).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoToml {
+    /// `maestro` or `ssc32` (default maestro).
+    #[serde(default)]
+    pub board: Option<BoardKind>,
+    /// Serial port (`--port` overrides).
+    #[serde(default)]
+    pub port: Option<String>,
+    /// Baud rate (default 115200).
+    #[serde(default)]
+    pub baud: Option<u32>,
+    /// Servo frames per second written to the board (default 50).
+    #[serde(default)]
+    pub frame_rate: Option<f64>,
+    /// Periods without a new command before the bridge holds the last safe pulses (default 5).
+    #[serde(default)]
+    pub timeout_periods: Option<u32>,
+    /// Seconds without a command before the bridge releases or parks (default 1).
+    #[serde(default)]
+    pub silence: Option<f64>,
+    /// `release` or `park` (default release).
+    #[serde(default)]
+    pub on_silence: Option<Silence>,
+    /// The channel table (default: one Futaba S3114 per joint on channels 0, 1, …).
+    #[serde(default)]
+    pub channels: Option<Vec<ChannelMap>>,
+}
+
+/// The validated servo settings.
+#[derive(Debug, Clone)]
+pub struct ServoSettings {
+    pub board: BoardKind,
+    pub port: Option<String>,
+    pub baud: u32,
+    pub frame_rate: f64,
+    pub timeout_periods: u32,
+    pub silence: f64,
+    pub on_silence: Silence,
+    pub channels: Vec<ChannelMap>,
 }
 
 /// Real-time setup: defaults for every process, and per-process overrides.
@@ -289,6 +346,7 @@ pub struct Config {
     pub mode: Mode,
     pub wake: Wake,
     pub peer_timeout: f64,
+    pub servo: ServoSettings,
     /// The document it came from (written next to every run).
     pub source: ConfigFile,
 }
@@ -649,6 +707,57 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         "ipc.peer_timeout",
         file.ipc.peer_timeout.unwrap_or(5.0),
     )?;
+    let rt = &file.realtime;
+    for (key, req) in [
+        ("realtime", Some(rt.request(""))),
+        ("realtime.reference_gen", rt.reference_gen.clone()),
+        ("realtime.controller", rt.controller.clone()),
+        ("realtime.plant_sim", rt.plant_sim.clone()),
+        ("realtime.servo_bridge", rt.servo_bridge.clone()),
+        ("realtime.hand", rt.hand.clone()),
+    ] {
+        if let Some(req) = req {
+            if req.priority.is_some_and(|p| p > 99) {
+                return Err(invalid(
+                    path,
+                    &format!("{key}.priority"),
+                    "must be 0 (normal scheduling) to 99".into(),
+                ));
+            }
+            if req
+                .cpus
+                .as_ref()
+                .is_some_and(|c| c.iter().any(|c| *c >= 1024))
+            {
+                return Err(invalid(
+                    path,
+                    &format!("{key}.cpus"),
+                    "CPU numbers must be below 1024".into(),
+                ));
+            }
+        }
+    }
+    let sv = &file.servo;
+    let channels = match &sv.channels {
+        Some(c) => c.clone(),
+        None => (0..n)
+            .map(|j| ChannelMap::futaba_s3114(j as u8, j, n))
+            .collect(),
+    };
+    for (i, c) in channels.iter().enumerate() {
+        c.validate(n)
+            .map_err(|e| invalid(path, &format!("servo.channels[{}]", i + 1), e.to_string()))?;
+    }
+    let servo = ServoSettings {
+        board: sv.board.unwrap_or(BoardKind::Maestro),
+        port: sv.port.clone(),
+        baud: sv.baud.unwrap_or(115_200),
+        frame_rate: positive(path, "servo.frame_rate", sv.frame_rate.unwrap_or(50.0))?,
+        timeout_periods: sv.timeout_periods.unwrap_or(5).max(1),
+        silence: positive(path, "servo.silence", sv.silence.unwrap_or(1.0))?,
+        on_silence: sv.on_silence.unwrap_or(Silence::Release),
+        channels,
+    };
     Ok(Config {
         name: file
             .name
@@ -671,6 +780,7 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         mode: file.ipc.mode.unwrap_or(Mode::Lockstep),
         wake: file.ipc.wake.unwrap_or(Wake::Event),
         peer_timeout,
+        servo,
         source: file,
     })
 }

@@ -143,3 +143,30 @@ fn missing_file_names_the_path() {
         .to_string();
     assert!(m.contains("/nonexistent/hand.toml"), "{m}");
 }
+
+#[test]
+fn realtime_and_servo_keys_are_validated() {
+    let m = message(&format!("{BASE}[realtime]\npriority = 120\n"));
+    assert!(m.contains("realtime.priority"), "{m}");
+    let m = message(&format!("{BASE}[realtime.controller]\ncpus = [5000]\n"));
+    assert!(m.contains("realtime.controller.cpus"), "{m}");
+    let m = message(&format!("{BASE}[servo]\nframe_rate = 0.0\n"));
+    assert!(m.contains("servo.frame_rate"), "{m}");
+    let m = message(&format!(
+        "{BASE}[[servo.channels]]\nchannel = 0\nweights = [1.0]\ngain = 500.0\nneutral = 1500.0\nmin = 1000.0\nmax = 2000.0\n"
+    ));
+    assert!(
+        m.contains("servo.channels[1]") && m.contains("weights"),
+        "{m}"
+    );
+    let c = parse(&format!(
+        "{BASE}[servo]\nboard = \"ssc32\"\non_silence = \"park\"\n"
+    ))
+    .unwrap();
+    assert_eq!(
+        c.servo.channels.len(),
+        2,
+        "one Futaba S3114 per joint by default"
+    );
+    assert_eq!(c.servo.board, shared::servo::emulator::BoardKind::Ssc32);
+}

@@ -2,5 +2,6 @@
 //! Byte-exact encoders and decoders of the Pololu Maestro compact protocol and the Lynxmotion
 //! SSC-32 ASCII protocol, and the joint-angle → pulse mapping with its limits.
 
+pub mod emulator;
 pub mod mapping;
 pub mod protocol;

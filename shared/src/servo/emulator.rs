@@ -1,0 +1,239 @@
+//! An emulated servo board on a pseudo-terminal: it decodes what the bridge writes (Maestro
+//! compact protocol or SSC-32), answers Maestro's Get Errors, keeps every command with its
+//! CLOCK_MONOTONIC time, and can drop off the line and come back (the path is a symlink that is
+//! pointed at a fresh pseudo-terminal), so the bridge can be tested with no hardware.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::os::fd::{AsRawFd, FromRawFd};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use super::protocol::{ssc32_parse, BoardCommand, MaestroDecoder};
+use crate::clock::monotonic_ns;
+
+/// Which protocol the emulated board speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoardKind {
+    Maestro,
+    Ssc32,
+}
+
+impl std::str::FromStr for BoardKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "maestro" => Ok(BoardKind::Maestro),
+            "ssc32" => Ok(BoardKind::Ssc32),
+            _ => Err(format!("unknown board `{s}`; expected maestro or ssc32")),
+        }
+    }
+}
+
+/// What the board received, in order.
+#[derive(Debug, Clone, Default)]
+pub struct BoardLog {
+    pub commands: Vec<(u64, BoardCommand)>,
+    /// Bytes that were not a valid command.
+    pub garbage: usize,
+}
+
+impl BoardLog {
+    /// The last pulse (µs; 0 = released) of a channel.
+    pub fn last_pulse(&self, channel: u8) -> Option<f64> {
+        self.commands
+            .iter()
+            .rev()
+            .find_map(|(_, c)| pulse_of(c, channel))
+    }
+}
+
+/// The pulse a command sets on a channel (µs; 0 = released).
+pub fn pulse_of(c: &BoardCommand, channel: u8) -> Option<f64> {
+    match c {
+        BoardCommand::SetTarget {
+            channel: ch,
+            quarter_us,
+        } if *ch == channel => Some(*quarter_us as f64 / 4.0),
+        BoardCommand::Group { moves, .. } => moves
+            .iter()
+            .find(|(ch, _)| *ch == channel)
+            .map(|(_, us)| *us as f64),
+        _ => None,
+    }
+}
+
+fn openpty() -> std::io::Result<(File, PathBuf, File)> {
+    let (mut master, mut slave) = (0, 0);
+    // SAFETY: openpty writes two fresh descriptors into the locals.
+    let r = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+            std::ptr::null(),
+        )
+    };
+    if r != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: the descriptors are ours alone.
+    let (m, s) = unsafe { (File::from_raw_fd(master), File::from_raw_fd(slave)) };
+    // Raw mode on the slave side, as a serial line.
+    // SAFETY: tcgetattr/tcsetattr on a descriptor we own.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        if libc::tcgetattr(s.as_raw_fd(), &mut t) == 0 {
+            libc::cfmakeraw(&mut t);
+            libc::tcsetattr(s.as_raw_fd(), libc::TCSANOW, &t);
+        }
+    }
+    let path = std::fs::read_link(format!("/proc/self/fd/{}", s.as_raw_fd()))?;
+    Ok((m, path, s))
+}
+
+/// A running emulated board.
+pub struct EmulatedBoard {
+    pub link: PathBuf,
+    pub log: Arc<Mutex<BoardLog>>,
+    stop: Arc<AtomicBool>,
+    online: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl EmulatedBoard {
+    /// Start a board of `kind` reachable at the symlink `link`.
+    pub fn start(kind: BoardKind, link: &Path) -> std::io::Result<Self> {
+        let log = Arc::new(Mutex::new(BoardLog::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let online = Arc::new(AtomicBool::new(true));
+        let (master, slave_path, slave) = openpty()?;
+        let _ = std::fs::remove_file(link);
+        std::os::unix::fs::symlink(&slave_path, link)?;
+        let (log2, stop2, online2, link2) = (
+            log.clone(),
+            stop.clone(),
+            online.clone(),
+            link.to_path_buf(),
+        );
+        let thread =
+            std::thread::spawn(move || serve(kind, master, slave, link2, log2, stop2, online2));
+        Ok(EmulatedBoard {
+            link: link.to_path_buf(),
+            log,
+            stop,
+            online,
+            thread: Some(thread),
+        })
+    }
+
+    /// Drop off the line (the pseudo-terminal is closed) or come back on a fresh one.
+    pub fn set_online(&self, on: bool) {
+        self.online.store(on, Ordering::SeqCst);
+    }
+
+    pub fn snapshot(&self) -> BoardLog {
+        self.log.lock().map(|l| l.clone()).unwrap_or_default()
+    }
+}
+
+impl Drop for EmulatedBoard {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = std::fs::remove_file(&self.link);
+    }
+}
+
+fn set_nonblocking(f: &File) {
+    // SAFETY: fcntl on a descriptor we own.
+    unsafe {
+        let fl = libc::fcntl(f.as_raw_fd(), libc::F_GETFL);
+        libc::fcntl(f.as_raw_fd(), libc::F_SETFL, fl | libc::O_NONBLOCK);
+    }
+}
+
+fn serve(
+    kind: BoardKind,
+    master: File,
+    slave: File,
+    link: PathBuf,
+    log: Arc<Mutex<BoardLog>>,
+    stop: Arc<AtomicBool>,
+    online: Arc<AtomicBool>,
+) {
+    let mut master = Some(master);
+    let mut _slave = Some(slave);
+    if let Some(m) = &master {
+        set_nonblocking(m);
+    }
+    let mut maestro = MaestroDecoder::default();
+    let mut line = String::new();
+    let mut buf = [0u8; 512];
+    while !stop.load(Ordering::SeqCst) {
+        if !online.load(Ordering::SeqCst) {
+            if master.is_some() {
+                master = None; // closing the master hangs up the line
+                _slave = None;
+                let _ = std::fs::remove_file(&link);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            continue;
+        }
+        if master.is_none() {
+            if let Ok((m, p, s)) = openpty() {
+                set_nonblocking(&m);
+                let _ = std::os::unix::fs::symlink(&p, &link);
+                master = Some(m);
+                _slave = Some(s);
+            }
+        }
+        let Some(m) = master.as_mut() else { continue };
+        match m.read(&mut buf) {
+            Ok(0) => std::thread::sleep(std::time::Duration::from_millis(1)),
+            Ok(n) => {
+                let now = monotonic_ns();
+                let mut cmds = Vec::new();
+                let mut junk = 0;
+                match kind {
+                    BoardKind::Maestro => {
+                        let (c, j) = maestro.feed(&buf[..n]);
+                        junk = j.len();
+                        cmds = c;
+                    }
+                    BoardKind::Ssc32 => {
+                        for &b in &buf[..n] {
+                            line.push(b as char);
+                            if b == b'\r' {
+                                match ssc32_parse(&line) {
+                                    Some(c) => cmds.push(c),
+                                    None => junk += line.len(),
+                                }
+                                line.clear();
+                            }
+                        }
+                    }
+                }
+                for c in &cmds {
+                    if *c == BoardCommand::GetErrors {
+                        let _ = m.write_all(&[0, 0]);
+                    }
+                }
+                if let Ok(mut l) = log.lock() {
+                    l.garbage += junk;
+                    l.commands.extend(cmds.into_iter().map(|c| (now, c)));
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(std::time::Duration::from_micros(500))
+            }
+            Err(_) => std::thread::sleep(std::time::Duration::from_millis(1)),
+        }
+    }
+}
