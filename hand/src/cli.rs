@@ -27,8 +27,13 @@ pub enum Command {
     /// Simulate a finger: reference, controller and plant (default: the thesis' thumb tracking
     /// sin t with the `preview` variant).
     Sim(crate::sim_cmd::SimArgs),
-    /// Drive real servos (not built yet).
-    Run,
+    /// Drive servos: reference-gen, controller and servo-bridge on a serial board (or
+    /// `--emulated-board`), realtime, recorded like `hand sim`.
+    Run(crate::run_cmd::RunArgs),
+    /// Set one servo channel to a pulse, or sweep it, for calibration by hand.
+    Servo(crate::run_cmd::ServoArgs),
+    /// An emulated servo board on a pseudo-terminal (for trying and testing the bridge).
+    EmulateBoard(crate::run_cmd::EmulateArgs),
     /// Latency benchmarks.
     Bench(crate::bench::BenchArgs),
     /// The echo side of `hand bench ipc` (started by it).
@@ -96,8 +101,8 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
         Command::Monitor(a) => crate::monitor::run(&a).map_err(runtime),
-        Command::Run => Err(usage(anyhow::anyhow!(
-            "this command is not built yet (see the open issues)"
-        ))),
+        Command::Run(a) => crate::run_cmd::run(a),
+        Command::Servo(a) => crate::run_cmd::servo(a),
+        Command::EmulateBoard(a) => crate::run_cmd::emulate(a),
     }
 }

@@ -6,6 +6,7 @@ pub mod failure;
 pub mod monitor;
 pub mod plot;
 pub mod recorder;
+pub mod run_cmd;
 pub mod sim_cmd;
 pub mod supervise;
 pub mod timestamp;

@@ -138,7 +138,7 @@ static STOP: AtomicBool = AtomicBool::new(false);
 static HANDLER: std::sync::Once = std::sync::Once::new();
 
 /// Install the Ctrl-C/SIGTERM handler once per process (several runs may follow each other).
-fn install_handler() -> Result<(), Failure> {
+pub fn install_handler() -> Result<(), Failure> {
     let mut result = Ok(());
     HANDLER.call_once(|| {
         result = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
@@ -243,6 +243,17 @@ enum End {
 
 /// Run the process set for `cfg`, record into `out`, print the report and return it.
 pub fn processes(cfg: &Config, out: &Path) -> Result<Report, Failure> {
+    processes_with(cfg, out, "plant-sim", &[])
+}
+
+/// As [`processes`] with another process in the plant's place (the servo bridge) and extra
+/// arguments for it.
+pub fn processes_with(
+    cfg: &Config,
+    out: &Path,
+    plant: &'static str,
+    plant_args: &[String],
+) -> Result<Report, Failure> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating the output directory {}", out.display()))
         .map_err(runtime)?;
@@ -271,7 +282,7 @@ pub fn processes(cfg: &Config, out: &Path) -> Result<Report, Failure> {
     ];
     let started = Instant::now();
     let mut set = ProcessSet::spawn(&[
-        ("plant-sim", common.clone()),
+        (plant, [common.clone(), plant_args.to_vec()].concat()),
         ("controller", common.clone()),
         ("reference-gen", common.clone()),
     ])

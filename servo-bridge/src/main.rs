@@ -1,6 +1,9 @@
-//! servo-bridge: not built yet (see the open issue on servo boards).
+//! servo-bridge: drives real servos from the controller's commands through a digital twin. The
+//! logic is `shared::procs::bridge`.
 
 fn main() {
-    eprintln!("servo-bridge: not built yet; the servo bridge comes with its own issue");
-    std::process::exit(2);
+    std::process::exit(shared::procs::cli::main(
+        "servo-bridge",
+        shared::procs::bridge::run,
+    ));
 }

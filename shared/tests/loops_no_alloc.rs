@@ -61,6 +61,7 @@ fn run_set(mode: &str) {
         mode: Some(mode.parse().unwrap()),
         wake: None,
         linger: 1.0,
+        port: None,
     };
     static STOP: AtomicBool = AtomicBool::new(false);
     let before = IN_LOOPS.load(Ordering::SeqCst);

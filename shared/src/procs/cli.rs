@@ -28,6 +28,9 @@ struct Args {
     /// Seconds to wait for the stop request after the last period.
     #[arg(long, default_value_t = 10.0)]
     linger: f64,
+    /// Serial port of the servo board (servo-bridge; overrides `servo.port`).
+    #[arg(long)]
+    port: Option<String>,
 }
 
 /// Parse arguments, install the signal handler, run, and map the outcome to an exit code.
@@ -59,6 +62,7 @@ pub fn main(name: &'static str, run: fn(&ProcArgs, &AtomicBool) -> Result<(), Pr
         mode: args.mode,
         wake: args.wake,
         linger: args.linger,
+        port: args.port,
     };
     match run(&pargs, &stop) {
         Ok(()) => 0,

@@ -6,6 +6,7 @@
 //! everything it needs. Each process waits for the publishers of the other two before it sends
 //! anything (the recorder subscribes before the set starts).
 
+pub mod bridge;
 pub mod cli;
 pub mod controller;
 pub mod plant;
@@ -31,6 +32,8 @@ pub struct ProcArgs {
     pub wake: Option<Wake>,
     /// Seconds to wait for the stop request after the last period (default 10).
     pub linger: f64,
+    /// Serial port (servo-bridge only; overrides `servo.port`).
+    pub port: Option<String>,
 }
 
 /// Why a process stopped with an error.

@@ -81,6 +81,13 @@ fn openpty() -> std::io::Result<(File, PathBuf, File)> {
     if r != 0 {
         return Err(std::io::Error::last_os_error());
     }
+    // Not inherited by the processes we start (the bridge): a child holding the master would keep
+    // the line up after the board has dropped off it.
+    // SAFETY: fcntl on the descriptors openpty just gave us.
+    unsafe {
+        libc::fcntl(master, libc::F_SETFD, libc::FD_CLOEXEC);
+        libc::fcntl(slave, libc::F_SETFD, libc::FD_CLOEXEC);
+    }
     // SAFETY: the descriptors are ours alone.
     let (m, s) = unsafe { (File::from_raw_fd(master), File::from_raw_fd(slave)) };
     // Raw mode on the slave side, as a serial line.

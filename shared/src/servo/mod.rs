@@ -2,6 +2,7 @@
 //! Byte-exact encoders and decoders of the Pololu Maestro compact protocol and the Lynxmotion
 //! SSC-32 ASCII protocol, and the joint-angle → pulse mapping with its limits.
 
+pub mod board;
 pub mod emulator;
 pub mod mapping;
 pub mod protocol;

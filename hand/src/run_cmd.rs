@@ -1,0 +1,221 @@
+//! `hand run`: reference-gen, controller and the servo bridge (no plant-sim) in realtime mode,
+//! recorded and summarised like `hand sim`; `--emulated-board` puts a built-in emulated board on
+//! a pseudo-terminal in place of the hardware. Also `hand servo` (calibration by hand) and
+//! `hand emulate-board` (a standalone emulated board).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{anyhow, Context};
+use clap::Args;
+use shared::config::{self, Mode};
+use shared::servo::board::Board;
+use shared::servo::emulator::{pulse_of, BoardKind, BoardLog, EmulatedBoard};
+
+use crate::failure::{runtime, usage, Failure};
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Configuration file (its `[servo]` section describes the board).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Serial port (overrides `servo.port`).
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Drive a built-in emulated board on a pseudo-terminal instead of hardware.
+    #[arg(long)]
+    pub emulated_board: bool,
+    /// Service prefix (overrides `ipc.prefix`).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Output directory (default: runs/<name>-<UTC time>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Write what an emulated board received: one row per channel command.
+pub fn write_board_log(path: &Path, log: &BoardLog, channels: &[u8]) -> anyhow::Result<()> {
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+    );
+    writeln!(w, "received_ns,channel,pulse_us")?;
+    for (t, c) in &log.commands {
+        for ch in channels {
+            if let Some(p) = pulse_of(c, *ch) {
+                writeln!(w, "{t},{ch},{p}")?;
+            }
+        }
+    }
+    w.flush()?;
+    Ok(())
+}
+
+pub fn run(args: RunArgs) -> Result<(), Failure> {
+    let mut cfg = config::load(&args.config).map_err(usage)?;
+    // Hardware runs on the clock.
+    cfg.mode = Mode::Realtime;
+    cfg.source.ipc.mode = Some(Mode::Realtime);
+    if let Some(p) = &args.prefix {
+        config::check_name(Path::new("--prefix"), "--prefix", p).map_err(usage)?;
+        cfg.prefix = p.clone();
+        cfg.source.ipc.prefix = Some(p.clone());
+    }
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-{}", cfg.name, crate::timestamp::now_utc()))
+    });
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating the output directory {}", out.display()))
+        .map_err(runtime)?;
+    println!("{}", crate::sim_cmd::describe_config(&cfg));
+    let emulated = if args.emulated_board {
+        let link = out.join("board.tty");
+        let b = EmulatedBoard::start(cfg.servo.board, &link)
+            .with_context(|| "starting the emulated board")
+            .map_err(runtime)?;
+        println!("emulated {:?} board on {}", cfg.servo.board, link.display());
+        Some(b)
+    } else {
+        None
+    };
+    let port = match (&emulated, &args.port, &cfg.servo.port) {
+        (Some(b), _, _) => b.link.display().to_string(),
+        (None, Some(p), _) | (None, None, Some(p)) => p.clone(),
+        (None, None, None) => {
+            return Err(usage(anyhow!(
+                "{}: servo.port: no serial port; set it, pass --port, or use --emulated-board",
+                args.config.display()
+            )))
+        }
+    };
+    let result =
+        crate::sim_cmd::processes_with(&cfg, &out, "servo-bridge", &["--port".to_string(), port]);
+    if let Some(b) = &emulated {
+        let log = b.snapshot();
+        let channels: Vec<u8> = cfg.servo.channels.iter().map(|c| c.channel).collect();
+        write_board_log(&out.join("board.csv"), &log, &channels).map_err(runtime)?;
+        let last: Vec<String> = channels
+            .iter()
+            .map(|ch| {
+                format!(
+                    "{ch}: {}",
+                    log.last_pulse(*ch)
+                        .map_or("—".into(), |p| format!("{p} µs"))
+                )
+            })
+            .collect();
+        println!(
+            "emulated board: {} commands decoded, {} bytes of garbage; last pulses {}",
+            log.commands.len(),
+            log.garbage,
+            last.join(", ")
+        );
+    }
+    if out.join("trajectory.csv").exists() {
+        if let Ok(paths) = crate::plot::plot_run(&out) {
+            for p in paths {
+                println!("figure {}", p.display());
+            }
+        }
+    }
+    result.map(|_| ())
+}
+
+#[derive(Debug, Args)]
+pub struct ServoArgs {
+    /// Serial port of the board.
+    #[arg(long)]
+    pub port: String,
+    /// maestro | ssc32.
+    #[arg(long, default_value = "maestro")]
+    pub board: BoardKind,
+    /// Channel to drive.
+    #[arg(long)]
+    pub channel: u8,
+    /// Pulse width in µs (0 releases the channel).
+    #[arg(long)]
+    pub pulse: Option<f64>,
+    /// Sweep from --min to --max and back instead.
+    #[arg(long)]
+    pub sweep: bool,
+    #[arg(long, default_value_t = 900.0)]
+    pub min: f64,
+    #[arg(long, default_value_t = 2100.0)]
+    pub max: f64,
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+}
+
+/// `hand servo`: one pulse, or a slow sweep, for calibrating a channel by hand.
+pub fn servo(a: ServoArgs) -> Result<(), Failure> {
+    if !(a.min.is_finite() && a.max.is_finite() && 0.0 <= a.min && a.min < a.max && a.max <= 4095.0)
+    {
+        return Err(usage(anyhow!(
+            "--min and --max must satisfy 0 ≤ min < max ≤ 4095 µs"
+        )));
+    }
+    let mut b = Board::open(a.board, &a.port, a.baud)
+        .map_err(|e| usage(anyhow!("cannot open serial port {}: {e}", a.port)))?;
+    if let Ok(Some(errs)) = b.errors() {
+        println!(
+            "board errors: {}",
+            if errs.is_empty() {
+                "none".into()
+            } else {
+                errs.join(", ")
+            }
+        );
+    }
+    if a.sweep {
+        let steps = 100;
+        for i in (0..=steps).chain((0..steps).rev()) {
+            let p = a.min + (a.max - a.min) * i as f64 / steps as f64;
+            b.write_frame(&[(a.channel, p)], 20).map_err(runtime)?;
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        println!("swept channel {} over [{}, {}] µs", a.channel, a.min, a.max);
+    } else {
+        let p = a
+            .pulse
+            .ok_or_else(|| usage(anyhow!("give --pulse US or --sweep")))?;
+        if !(p == 0.0 || (a.min..=a.max).contains(&p)) {
+            return Err(usage(anyhow!(
+                "--pulse {p} is outside [{}, {}] µs (0 releases)",
+                a.min,
+                a.max
+            )));
+        }
+        b.write_frame(&[(a.channel, p)], 20).map_err(runtime)?;
+        println!("channel {} set to {p} µs", a.channel);
+    }
+    Ok(())
+}
+
+#[derive(Debug, Args)]
+pub struct EmulateArgs {
+    /// maestro | ssc32.
+    #[arg(long, default_value = "maestro")]
+    pub board: BoardKind,
+    /// Where to put the symlink to the pseudo-terminal.
+    #[arg(long)]
+    pub link: PathBuf,
+    /// Write the decoded commands here when stopped (Ctrl-C / SIGTERM).
+    #[arg(long)]
+    pub log: PathBuf,
+    /// Channels to log.
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2,3")]
+    pub channels: Vec<u8>,
+}
+
+/// `hand emulate-board`: an emulated board until Ctrl-C or SIGTERM.
+pub fn emulate(a: EmulateArgs) -> Result<(), Failure> {
+    let b = EmulatedBoard::start(a.board, &a.link).map_err(runtime)?;
+    crate::sim_cmd::install_handler()?;
+    println!("emulated {:?} board on {}", a.board, a.link.display());
+    let _ = std::io::stdout().flush();
+    while !crate::sim_cmd::interrupted() {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    write_board_log(&a.log, &b.snapshot(), &a.channels).map_err(runtime)?;
+    Ok(())
+}

@@ -1,0 +1,301 @@
+//! servo-bridge: the hardware half. Integrates the finger model under each command (the digital
+//! twin), publishes the twin's state (marked estimated) on the same state service plant-sim uses,
+//! and writes the twin's angles to the servos at the servo frame rate, with the fail-safe
+//! behaviour of DESIGN.md §7: a stale command holds the last safe pulses, a long silence parks or
+//! releases, NaN never reaches the wire, a failing port is retried with backoff while the outputs
+//! stay safe, and every way out (end, Ctrl-C, SIGTERM, errors) writes the safe state.
+
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use crate::clock::monotonic_ns;
+use crate::config::{Config, Silence};
+use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
+use crate::msg::{source, CommandSample, ReferenceSample, StateSample};
+use crate::plant::Plant;
+use crate::servo::board::Board;
+use crate::servo::mapping::RateLimiter;
+use crate::sim::time_of;
+
+use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
+
+/// What the outputs are doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Output {
+    Track,
+    Hold,
+    Silent,
+}
+
+/// The serial side: the board when it is up, the retry schedule when it is not.
+struct Line {
+    path: String,
+    kind: crate::servo::emulator::BoardKind,
+    baud: u32,
+    board: Option<Board>,
+    retry_at: u64,
+    backoff_ns: u64,
+    failures: u64,
+}
+
+impl Line {
+    fn write(&mut self, pulses: &[(u8, f64)], frame_ms: u32, now: u64) {
+        if self.board.is_none() && now >= self.retry_at {
+            match Board::open(self.kind, &self.path, self.baud) {
+                Ok(b) => {
+                    eprintln!("servo-bridge: serial port {} is back", self.path);
+                    self.board = Some(b);
+                    self.backoff_ns = 100_000_000;
+                }
+                Err(_) => {
+                    self.retry_at = now + self.backoff_ns;
+                    self.backoff_ns = (self.backoff_ns * 2).min(2_000_000_000);
+                }
+            }
+        }
+        if let Some(b) = self.board.as_mut() {
+            if let Err(e) = b.write_frame(pulses, frame_ms) {
+                self.failures += 1;
+                // Reported once per outage, not once per frame.
+                eprintln!(
+                    "servo-bridge: serial port {} failed ({e}); outputs held safe, retrying with backoff",
+                    self.path
+                );
+                self.board = None;
+                self.retry_at = now + self.backoff_ns;
+            }
+        }
+    }
+}
+
+fn safe_pulses(cfg: &Config, last: &[Option<f64>], out: Output) -> Vec<(u8, f64)> {
+    cfg.servo
+        .channels
+        .iter()
+        .zip(last)
+        .map(|(c, l)| {
+            let p = match (out, cfg.servo.on_silence) {
+                (Output::Silent, Silence::Release) => 0.0,
+                (Output::Silent, Silence::Park) => c.neutral,
+                _ => l.unwrap_or(c.neutral),
+            };
+            (c.channel, p)
+        })
+        .collect()
+}
+
+/// Run the bridge on `port` (the configuration's `servo.port` when `None`).
+pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<(), ProcError> {
+    let (cfg, bus) = setup("servo-bridge", args)?;
+    let path = port
+        .map(str::to_string)
+        .or_else(|| cfg.servo.port.clone())
+        .ok_or_else(|| {
+            ProcError::Config(crate::config::ConfigError::Invalid {
+                path: args.config.clone(),
+                key: "servo.port".into(),
+                message: "no serial port: set servo.port or pass --port".into(),
+            })
+        })?;
+    let mut board = Board::open(cfg.servo.board, &path, cfg.servo.baud).map_err(|e| {
+        ProcError::Config(crate::config::ConfigError::Invalid {
+            path: args.config.clone(),
+            key: "servo.port".into(),
+            message: format!(
+                "cannot open serial port {path}: {e} (is the board connected? --port overrides)"
+            ),
+        })
+    })?;
+    match board.errors() {
+        Ok(Some(errs)) if errs.is_empty() => {
+            eprintln!("servo-bridge: {path}: board reports no errors")
+        }
+        Ok(Some(errs)) => eprintln!(
+            "servo-bridge: {path}: board reports errors: {}",
+            errs.join(", ")
+        ),
+        Ok(None) => {}
+        Err(e) => eprintln!("servo-bridge: {path}: Get Errors failed: {e}"),
+    }
+    let (node, cleaned) = ipc::node("servo-bridge")?;
+    let mut commands = Inlet::<CommandSample>::open(&node, &bus, Stream::Command, 1)?;
+    let references = Probe::<ReferenceSample>::open(&node, &bus, Stream::Reference)?;
+    let mut states = Outlet::<StateSample>::open(&node, &bus, Stream::State)?;
+    eprintln!(
+        "servo-bridge: {:?} board on {path}, {} channels at {} Hz, {} mode; reclaimed {cleaned} dead node(s)",
+        cfg.servo.board,
+        cfg.servo.channels.len(),
+        cfg.servo.frame_rate,
+        cfg.mode.name()
+    );
+    let mut line = Line {
+        path: path.clone(),
+        kind: cfg.servo.board,
+        baud: cfg.servo.baud,
+        board: Some(board),
+        retry_at: 0,
+        backoff_ns: 100_000_000,
+        failures: 0,
+    };
+    let command_name = commands.name().to_string();
+    {
+        let (c, r) = (&commands, &references);
+        ipc::wait_for_peers(
+            &mut [
+                (
+                    &command_name,
+                    "a publisher",
+                    "is the controller running with the same prefix?",
+                    &mut || c.publishers() >= 1,
+                ),
+                (
+                    r.name(),
+                    "a publisher",
+                    "is reference-gen running with the same prefix?",
+                    &mut || r.publishers() >= 1,
+                ),
+            ],
+            Duration::from_secs_f64(cfg.peer_timeout),
+            &|| stopped(stop),
+        )?;
+    }
+    let n = cfg.joints();
+    let last_k = cfg.steps() as u64;
+    let mut twin = Plant::new(
+        &cfg.finger,
+        &cfg.initial_angles,
+        &cfg.initial_rates,
+        cfg.plant_substeps,
+    );
+    let publish = |states: &mut Outlet<StateSample>,
+                   twin: &Plant,
+                   k: u64,
+                   cmd: Option<(u64, &CommandSample, u64)>,
+                   lost: u64| {
+        states.publish(|s| {
+            s.k = k;
+            s.t = time_of(k as usize, cfg.period);
+            s.joints = n as u32;
+            s.source = source::ESTIMATED;
+            s.q = twin.q;
+            s.qd = twin.qd;
+            s.command_seq = cmd.map_or(u64::MAX, |c| c.0);
+            s.origin_ns = cmd.map_or(0, |c| c.1.origin_ns);
+            s.commands_lost = lost;
+            s.command_received_ns = cmd.map_or(0, |c| c.2);
+        })
+    };
+    publish(&mut states, &twin, 0, None, 0)?;
+    let frame_ns = (1e9 / cfg.servo.frame_rate) as u64;
+    let frame_ms = (1e3 / cfg.servo.frame_rate).round() as u32;
+    let hold_ns = (cfg.servo.timeout_periods as f64 * cfg.period * 1e9) as u64;
+    let silence_ns = (cfg.servo.silence * 1e9) as u64;
+    let mut limiters = vec![RateLimiter::default(); cfg.servo.channels.len()];
+    let mut last_safe: Vec<Option<f64>> = vec![None; cfg.servo.channels.len()];
+    let mut last_cmd_ns = monotonic_ns();
+    let mut next_frame = monotonic_ns();
+    let mut output = Output::Track;
+    let mut bad_values = 0u64;
+    let mut done = false;
+    let mut pulses: Vec<(u8, f64)> = Vec::with_capacity(cfg.servo.channels.len());
+    let guard = LoopGuard::enter();
+    while !stopped(stop) && !done {
+        wait_next(&commands, cfg.wake)?;
+        if let Some(sample) = commands.newest()? {
+            let received = monotonic_ns();
+            let cmd = *sample.payload();
+            let seq = sample.user_header().seq;
+            drop(sample);
+            last_cmd_ns = received;
+            if cmd.k >= last_k {
+                done = true;
+            } else if cmd.tau[..n].iter().all(|t| t.is_finite()) {
+                if twin.step(&cmd.tau, cfg.period).is_err() {
+                    bad_values += 1;
+                } else {
+                    publish(
+                        &mut states,
+                        &twin,
+                        cmd.k + 1,
+                        Some((seq, &cmd, received)),
+                        commands.lost,
+                    )?;
+                }
+            } else {
+                bad_values += 1;
+                if bad_values == 1 {
+                    eprintln!("servo-bridge: a command with non-finite torques was ignored (outputs held)");
+                }
+            }
+        }
+        let now = monotonic_ns();
+        if now < next_frame {
+            continue;
+        }
+        next_frame = next_frame.max(now.saturating_sub(frame_ns)) + frame_ns;
+        let quiet = now.saturating_sub(last_cmd_ns);
+        let wanted = if quiet > silence_ns {
+            Output::Silent
+        } else if quiet > hold_ns {
+            Output::Hold
+        } else {
+            Output::Track
+        };
+        if wanted != output {
+            eprintln!(
+                "servo-bridge: outputs {:?} → {:?} ({:.3} s without a command)",
+                output,
+                wanted,
+                quiet as f64 / 1e9
+            );
+            output = wanted;
+        }
+        pulses.clear();
+        if output == Output::Track {
+            for ((c, lim), safe) in cfg
+                .servo
+                .channels
+                .iter()
+                .zip(&mut limiters)
+                .zip(&mut last_safe)
+            {
+                match c.pulse(&twin.q[..n]) {
+                    Some(p) => {
+                        let p = lim.step(p, frame_ns as f64 / 1e9, c.rate_limit);
+                        *safe = Some(p);
+                        pulses.push((c.channel, p));
+                    }
+                    None => pulses.push((c.channel, safe.unwrap_or(c.neutral))),
+                }
+            }
+        } else {
+            pulses.extend(safe_pulses(&cfg, &last_safe, output));
+        }
+        line.write(&pulses, frame_ms, now);
+    }
+    drop(guard);
+    // Every way out ends in the safe state on the wire.
+    let safe = safe_pulses(&cfg, &last_safe, Output::Silent);
+    line.write(&safe, frame_ms, monotonic_ns());
+    eprintln!(
+        "servo-bridge: stopped with outputs {}: {} states sent, {} commands received, {} lost, {} bad commands, {} serial failures",
+        match cfg.servo.on_silence {
+            Silence::Release => "released",
+            Silence::Park => "parked",
+        },
+        states.sent(),
+        commands.received,
+        commands.lost,
+        bad_values,
+        line.failures
+    );
+    if done {
+        linger(stop, args.linger);
+    }
+    Ok(())
+}
+
+/// Entry point with the port from the configuration (`--port` is handled by the binary).
+pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
+    run_on(args, args.port.as_deref(), stop)
+}

@@ -1,0 +1,65 @@
+//! A servo board on a serial port: frames of pulses in the board's protocol, Maestro's Get
+//! Errors, and the safe outputs (hold, park, release).
+
+use std::io::{Read, Write};
+use std::time::Duration;
+
+use super::emulator::BoardKind;
+use super::protocol::{maestro_errors, maestro_set_target, ssc32_group, MAESTRO_GET_ERRORS};
+
+/// An open board.
+pub struct Board {
+    kind: BoardKind,
+    port: Box<dyn serialport::SerialPort>,
+    buf: Vec<u8>,
+}
+
+impl Board {
+    pub fn open(kind: BoardKind, path: &str, baud: u32) -> Result<Self, serialport::Error> {
+        let port = serialport::new(path, baud)
+            .timeout(Duration::from_millis(50))
+            .open()?;
+        Ok(Board {
+            kind,
+            port,
+            buf: Vec::with_capacity(64),
+        })
+    }
+
+    /// Write one frame: `(channel, µs)` per channel, 0 µs releasing the channel.
+    pub fn write_frame(&mut self, pulses: &[(u8, f64)], frame_ms: u32) -> std::io::Result<()> {
+        self.buf.clear();
+        match self.kind {
+            BoardKind::Maestro => {
+                for (ch, us) in pulses {
+                    let q = (us * 4.0).round().clamp(0.0, 16383.0) as u16;
+                    self.buf.extend_from_slice(&maestro_set_target(*ch, q));
+                }
+                self.port.write_all(&self.buf)?;
+            }
+            BoardKind::Ssc32 => {
+                let moves: Vec<(u8, u16)> = pulses
+                    .iter()
+                    .map(|(ch, us)| (*ch, us.round().clamp(0.0, 4095.0) as u16))
+                    .collect();
+                self.port
+                    .write_all(ssc32_group(&moves, Some(frame_ms)).as_bytes())?;
+            }
+        }
+        self.port.flush()
+    }
+
+    /// Maestro Get Errors: `Ok(None)` for boards without it or without an answer.
+    pub fn errors(&mut self) -> std::io::Result<Option<Vec<&'static str>>> {
+        if self.kind != BoardKind::Maestro {
+            return Ok(None);
+        }
+        self.port.write_all(&MAESTRO_GET_ERRORS)?;
+        let mut ans = [0u8; 2];
+        match self.port.read_exact(&mut ans) {
+            Ok(()) => Ok(Some(maestro_errors(ans))),
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+}

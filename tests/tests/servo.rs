@@ -1,0 +1,238 @@
+//! The servo bridge through the real binary on an emulated board behind a pseudo-terminal:
+//! tracking through the twin, stale commands → hold → release, non-finite commands never reach
+//! the wire, a port that drops off the line and comes back, SIGTERM → safe state, a missing port.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hand_tests::{bin, root, scratch};
+use shared::ipc::{self, Bus, Inlet, Outlet, Stream};
+use shared::msg::{CommandSample, ReferenceSample, StateSample};
+use shared::servo::emulator::{pulse_of, BoardKind, EmulatedBoard};
+
+fn config(dir: &Path, name: &str, duration: f64) -> String {
+    let text = std::fs::read_to_string(root().join("configs").join(format!("{name}.toml")))
+        .unwrap()
+        .replace("duration = 10.0", &format!("duration = {duration:?}"));
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
+    let dir = scratch("servo-run");
+    let cfg = config(&dir, "thumb-sine-preview", 10.0);
+    let out = dir.join("run");
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "run",
+            "--emulated-board",
+            "--prefix",
+            &format!("run-{}", std::process::id()),
+            "--config",
+            &cfg,
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    println!("{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for j in s["joints"].as_array().unwrap() {
+        // The simulation's bound for this case; realtime losses may add a little.
+        assert!(j["max_error_deg"].as_f64().unwrap() < 0.5, "{j}");
+    }
+    // The state is the twin's, marked estimated.
+    let states = std::fs::read_to_string(out.join("state.csv")).unwrap();
+    assert!(states
+        .lines()
+        .skip(1)
+        .all(|l| l.split(',').nth(5) == Some("1")));
+    // About 50 frames a second reached the board, inside the servo's range, and the run ended
+    // released.
+    let board = std::fs::read_to_string(out.join("board.csv")).unwrap();
+    let ch0: Vec<f64> = board
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("0"))
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    assert!(ch0.len() >= 400, "{} frames", ch0.len());
+    assert_eq!(*ch0.last().unwrap(), 0.0, "released at the end");
+    assert!(ch0[..ch0.len() - 1]
+        .iter()
+        .all(|p| (900.0..=2100.0).contains(p)));
+    assert!(stdout.contains("last pulses 0: 0 µs, 1: 0 µs"), "{stdout}");
+}
+
+/// Pulses of channel 0 the board received in [from, to) (CLOCK_MONOTONIC ns).
+fn pulses(board: &EmulatedBoard, from: u64, to: u64) -> Vec<f64> {
+    board
+        .snapshot()
+        .commands
+        .iter()
+        .filter(|(t, _)| *t >= from && *t < to)
+        .filter_map(|(_, c)| pulse_of(c, 0))
+        .collect()
+}
+
+#[test]
+fn fail_safe_on_the_wire() {
+    let dir = scratch("servo-failsafe");
+    let prefix = format!("fs-{}", std::process::id());
+    let cfg = config(&dir, "thumb-sine-preview", 100.0);
+    let link = dir.join("board.tty");
+    let board = EmulatedBoard::start(BoardKind::Maestro, &link).unwrap();
+    // This test plays reference-gen and controller.
+    let bus = Bus {
+        prefix: prefix.clone(),
+        finger: "thumb".into(),
+        lossless: false,
+    };
+    let (node, _) = ipc::node("test-controller").unwrap();
+    let states = Inlet::<StateSample>::open(&node, &bus, Stream::State, 1).unwrap();
+    let mut refs = Outlet::<ReferenceSample>::open(&node, &bus, Stream::Reference).unwrap();
+    let mut cmds = Outlet::<CommandSample>::open(&node, &bus, Stream::Command).unwrap();
+    refs.publish(|r| r.k = 0).unwrap();
+    let mut bridge = Command::new(bin("servo-bridge"))
+        .args([
+            "--config",
+            &cfg,
+            "--prefix",
+            &prefix,
+            "--mode",
+            "realtime",
+            "--port",
+            link.to_str().unwrap(),
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while states.publishers() == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "bridge did not start"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let mut k = 0u64;
+    let mut send = |tau: f64, dur: Duration| {
+        let end = Instant::now() + dur;
+        while Instant::now() < end {
+            cmds.publish(|c| {
+                c.k = k;
+                c.joints = 2;
+                c.tau = [tau, tau, 0.0, 0.0];
+            })
+            .unwrap();
+            k += 1;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    // Finite commands: zero torque, so the twin falls under gravity and the pulses move.
+    send(0.0, Duration::from_millis(500));
+    let t_nan = shared::clock::monotonic_ns();
+    let moving = pulses(&board, 0, t_nan);
+    assert!(
+        moving.len() >= 15,
+        "frames while tracking: {}",
+        moving.len()
+    );
+    assert!(moving.first() != moving.last(), "the twin moved");
+    // Non-finite commands: ignored, the outputs hold; nothing non-finite or out of range is sent.
+    send(f64::NAN, Duration::from_millis(300));
+    send(f64::INFINITY, Duration::from_millis(100));
+    let t_quiet = shared::clock::monotonic_ns();
+    let held = pulses(&board, t_nan + 40_000_000, t_quiet);
+    assert!(held.len() >= 10);
+    assert!(held.windows(2).all(|w| w[0] == w[1]), "held: {held:?}");
+    assert!(held.iter().all(|p| (900.0..=2100.0).contains(p)));
+    // Silence: hold for the timeout, release after `servo.silence` (1 s).
+    std::thread::sleep(Duration::from_millis(1600));
+    let t_after = shared::clock::monotonic_ns();
+    let holding = pulses(&board, t_quiet + 50_000_000, t_quiet + 900_000_000);
+    assert!(
+        holding.iter().all(|p| *p == *held.last().unwrap()),
+        "hold during the silence"
+    );
+    let released = pulses(&board, t_quiet + 1_100_000_000, t_after);
+    assert!(
+        !released.is_empty() && released.iter().all(|p| *p == 0.0),
+        "released: {released:?}"
+    );
+    // The port drops off the line for 0.6 s and comes back: retried, reported, recovered.
+    board.set_online(false);
+    std::thread::sleep(Duration::from_millis(600));
+    board.set_online(true);
+    std::thread::sleep(Duration::from_millis(1500));
+    let t_back = shared::clock::monotonic_ns();
+    if pulses(&board, t_back - 500_000_000, t_back).is_empty() {
+        let _ = bridge.kill();
+        let mut err = String::new();
+        std::io::Read::read_to_string(bridge.stderr.as_mut().unwrap(), &mut err).unwrap();
+        panic!("no frames after the port came back: {err}");
+    }
+    // SIGTERM: the bridge ends in the safe state and exits 0.
+    unsafe { libc::kill(bridge.id() as i32, libc::SIGTERM) };
+    let status = bridge.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(bridge.stderr.as_mut().unwrap(), &mut err).unwrap();
+    println!("{err}");
+    assert!(status.success(), "{status}");
+    assert_eq!(board.snapshot().last_pulse(0), Some(0.0));
+    assert!(
+        err.contains("ignored"),
+        "the bad commands are reported: {err}"
+    );
+    assert_eq!(
+        err.matches("failed (").count(),
+        1,
+        "one report per outage: {err}"
+    );
+    assert!(err.contains("is back"), "{err}");
+    assert!(
+        err.contains("Track → Hold") && err.contains("Hold → Silent"),
+        "{err}"
+    );
+    drop(cmds);
+}
+
+#[test]
+fn a_missing_port_is_exit_2_naming_it() {
+    let dir = scratch("servo-noport");
+    let cfg = config(&dir, "thumb-sine-preview", 1.0);
+    let o = Command::new(bin("servo-bridge"))
+        .args(["--config", &cfg, "--port", "/dev/ttyNOPE42"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("/dev/ttyNOPE42"), "{err}");
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(["run", "--config", &cfg])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("servo.port"));
+    let o = Command::new(bin("hand"))
+        .args([
+            "servo",
+            "--port",
+            "/dev/ttyNOPE42",
+            "--channel",
+            "0",
+            "--pulse",
+            "1500",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
