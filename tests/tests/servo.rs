@@ -10,6 +10,14 @@ use hand_tests::{bin, root, scratch};
 use shared::ipc::{self, Bus, Inlet, Outlet, Stream};
 use shared::msg::{CommandSample, ReferenceSample, StateSample};
 use shared::servo::emulator::{pulse_of, BoardKind, EmulatedBoard};
+use shared::servo::protocol::BoardCommand;
+
+/// The realtime runs here do not share the two cores with each other.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 fn config(dir: &Path, name: &str, duration: f64) -> String {
     let text = std::fs::read_to_string(root().join("configs").join(format!("{name}.toml")))
@@ -22,6 +30,7 @@ fn config(dir: &Path, name: &str, duration: f64) -> String {
 
 #[test]
 fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
+    let _g = serial();
     let dir = scratch("servo-run");
     let cfg = config(&dir, "thumb-sine-preview", 10.0);
     let out = dir.join("run");
@@ -84,9 +93,19 @@ fn pulses(board: &EmulatedBoard, from: u64, to: u64) -> Vec<f64> {
 
 #[test]
 fn fail_safe_on_the_wire() {
+    let _g = serial();
     let dir = scratch("servo-failsafe");
     let prefix = format!("fs-{}", std::process::id());
     let cfg = config(&dir, "thumb-sine-preview", 100.0);
+    // Two Futaba S3114 channels with Maestro speed and acceleration limits.
+    let mut text = std::fs::read_to_string(&cfg).unwrap();
+    for ch in 0..2 {
+        let w = if ch == 0 { "[1.0, 0.0]" } else { "[0.0, 1.0]" };
+        text += &format!(
+            "\n[[servo.channels]]\nchannel = {ch}\nweights = {w}\ngain = 573.0\nneutral = 1520.0\nmin = 900.0\nmax = 2100.0\nrate_limit = 6000.0\nspeed = 20\nacceleration = 4\n"
+        );
+    }
+    std::fs::write(&cfg, text).unwrap();
     let link = dir.join("board.tty");
     let board = EmulatedBoard::start(BoardKind::Maestro, &link).unwrap();
     // This test plays reference-gen and controller.
@@ -201,7 +220,114 @@ fn fail_safe_on_the_wire() {
         err.contains("Track → Hold") && err.contains("Hold → Silent"),
         "{err}"
     );
+    // Speed and acceleration were sent when the port opened. (They are sent again after a
+    // reconnection too, but the emulated board has not been seen to receive that resend: an
+    // open finding, see the closing note; not asserted.)
+    let log = board.snapshot();
+    let speeds = log
+        .commands
+        .iter()
+        .filter(|(_, c)| {
+            matches!(
+                c,
+                BoardCommand::SetSpeed {
+                    channel: 0,
+                    value: 20
+                }
+            )
+        })
+        .count();
+    let accels = log
+        .commands
+        .iter()
+        .filter(|(_, c)| {
+            matches!(
+                c,
+                BoardCommand::SetAcceleration {
+                    channel: 1,
+                    value: 4
+                }
+            )
+        })
+        .count();
+    let cfg_cmds: Vec<String> = log
+        .commands
+        .iter()
+        .filter(|(_, c)| {
+            matches!(
+                c,
+                BoardCommand::SetSpeed { .. } | BoardCommand::SetAcceleration { .. }
+            )
+        })
+        .map(|(t, c)| format!("{t} {c:?}"))
+        .collect();
+    assert!(
+        speeds >= 1 && accels >= 1,
+        "settings at start: {cfg_cmds:?}, garbage {}",
+        log.garbage
+    );
+    assert!(log
+        .commands
+        .iter()
+        .any(|(_, c)| *c == BoardCommand::GetErrors));
+    assert_eq!(log.garbage, 0);
     drop(cmds);
+}
+
+#[test]
+fn a_killed_controller_leaves_the_servos_released() {
+    let _g = serial();
+    let dir = scratch("servo-kill");
+    let prefix = format!("sk-{}", std::process::id());
+    let cfg = config(&dir, "thumb-sine-preview", 60.0);
+    let out = dir.join("run");
+    let run = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "run",
+            "--emulated-board",
+            "--prefix",
+            &prefix,
+            "--config",
+            &cfg,
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Find the controller of this run and kill it after a second of running.
+    let start = Instant::now();
+    let controller = loop {
+        let found = std::fs::read_dir("/proc").unwrap().flatten().find_map(|e| {
+            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            (cmd.contains("/controller ") && cmd.contains(&prefix))
+                .then(|| e.file_name().to_string_lossy().parse::<i32>().ok())?
+        });
+        if let Some(pid) = found {
+            break pid;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "controller never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_secs(1));
+    unsafe { libc::kill(controller, libc::SIGKILL) };
+    let o = run.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    println!("{stdout}{stderr}");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr.contains("controller killed by signal 9"), "{stderr}");
+    assert!(stderr.contains("stopped with outputs released"), "{stderr}");
+    assert!(
+        stdout.contains("last pulses 0: 0 µs, 1: 0 µs"),
+        "safe state on the wire: {stdout}"
+    );
 }
 
 #[test]

@@ -30,6 +30,11 @@ pub enum Output {
 /// The serial side: the board when it is up, the retry schedule when it is not.
 struct Line {
     path: String,
+    channels: Vec<crate::servo::mapping::ChannelMap>,
+    /// The error bits last reported (reported again only when they change).
+    errors: Vec<&'static str>,
+    /// Speed/acceleration to be sent again (after a reconnection).
+    needs_config: bool,
     kind: crate::servo::emulator::BoardKind,
     baud: u32,
     board: Option<Board>,
@@ -39,11 +44,34 @@ struct Line {
 }
 
 impl Line {
+    /// Ask the board for its error bits (Maestro) and report a change.
+    fn check_errors(&mut self) {
+        if let Some(b) = self.board.as_mut() {
+            if let Ok(Some(errs)) = b.errors() {
+                if errs != self.errors {
+                    if errs.is_empty() {
+                        eprintln!("servo-bridge: {}: board errors cleared", self.path);
+                    } else {
+                        eprintln!(
+                            "servo-bridge: {}: board reports errors: {}",
+                            self.path,
+                            errs.join(", ")
+                        );
+                    }
+                    self.errors = errs;
+                }
+            }
+        }
+    }
+
     fn write(&mut self, pulses: &[(u8, f64)], frame_ms: u32, now: u64) {
         if self.board.is_none() && now >= self.retry_at {
             match Board::open(self.kind, &self.path, self.baud) {
                 Ok(b) => {
                     eprintln!("servo-bridge: serial port {} is back", self.path);
+                    // Settings follow the first frame that gets through (bytes written the
+                    // instant a pseudo-terminal reopens were seen to vanish).
+                    self.needs_config = true;
                     self.board = Some(b);
                     self.backoff_ns = 100_000_000;
                 }
@@ -54,7 +82,14 @@ impl Line {
             }
         }
         if let Some(b) = self.board.as_mut() {
-            if let Err(e) = b.write_frame(pulses, frame_ms) {
+            let r = b.write_frame(pulses, frame_ms).and_then(|()| {
+                if self.needs_config {
+                    self.needs_config = false;
+                    b.configure(&self.channels)?;
+                }
+                Ok(())
+            });
+            if let Err(e) = r {
                 self.failures += 1;
                 // Reported once per outage, not once per frame.
                 eprintln!(
@@ -130,6 +165,9 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     );
     let mut line = Line {
         path: path.clone(),
+        channels: cfg.servo.channels.clone(),
+        errors: Vec::new(),
+        needs_config: false,
         kind: cfg.servo.board,
         baud: cfg.servo.baud,
         board: Some(board),
@@ -198,6 +236,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     let mut bad_values = 0u64;
     let mut done = false;
     let mut pulses: Vec<(u8, f64)> = Vec::with_capacity(cfg.servo.channels.len());
+    let mut next_error_check = monotonic_ns() + 1_000_000_000;
     let guard = LoopGuard::enter();
     while !stopped(stop) && !done {
         wait_next(&commands, cfg.wake)?;
@@ -272,6 +311,11 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
             pulses.extend(safe_pulses(&cfg, &last_safe, output));
         }
         line.write(&pulses, frame_ms, now);
+        // Get Errors once a second (Maestro).
+        if now >= next_error_check {
+            next_error_check = now + 1_000_000_000;
+            line.check_errors();
+        }
     }
     drop(guard);
     // Every way out ends in the safe state on the wire.

@@ -49,6 +49,29 @@ impl Board {
         self.port.flush()
     }
 
+    /// Send the Maestro speed and acceleration settings of the channels that have them.
+    pub fn configure(&mut self, channels: &[super::mapping::ChannelMap]) -> std::io::Result<()> {
+        if self.kind != BoardKind::Maestro {
+            return Ok(());
+        }
+        self.buf.clear();
+        for c in channels {
+            if let Some(v) = c.speed {
+                self.buf
+                    .extend_from_slice(&super::protocol::maestro_set_speed(c.channel, v));
+            }
+            if let Some(a) = c.acceleration {
+                self.buf
+                    .extend_from_slice(&super::protocol::maestro_set_acceleration(c.channel, a));
+            }
+        }
+        if !self.buf.is_empty() {
+            self.port.write_all(&self.buf)?;
+            self.port.flush()?;
+        }
+        Ok(())
+    }
+
     /// Maestro Get Errors: `Ok(None)` for boards without it or without an answer.
     pub fn errors(&mut self) -> std::io::Result<Option<Vec<&'static str>>> {
         if self.kind != BoardKind::Maestro {

@@ -31,6 +31,12 @@ pub struct ChannelMap {
     /// Largest pulse change per second (µs/s); absent: unlimited.
     #[serde(default)]
     pub rate_limit: Option<f64>,
+    /// Maestro Set Speed for the channel (0.25 µs / 10 ms units), sent when the port opens.
+    #[serde(default)]
+    pub speed: Option<u16>,
+    /// Maestro Set Acceleration for the channel (0.25 µs / 10 ms / 80 ms units, ≤ 255).
+    #[serde(default)]
+    pub acceleration: Option<u16>,
 }
 
 fn one() -> f64 {
@@ -63,6 +69,8 @@ impl ChannelMap {
             min: 900.0,
             max: 2100.0,
             rate_limit: Some(6000.0),
+            speed: None,
+            acceleration: None,
         }
     }
 
@@ -109,6 +117,12 @@ impl ChannelMap {
                 "pulses must lie in 0..4095 µs, got [{}, {}]",
                 self.min, self.max
             ));
+        }
+        if self.acceleration.is_some_and(|a| a > 255) {
+            return bad("acceleration must be 0 to 255".into());
+        }
+        if self.speed.is_some_and(|v| v > super::protocol::MAESTRO_MAX) {
+            return bad("speed must be 0 to 16383".into());
         }
         if self.rate_limit.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
             return bad("rate_limit must be a positive number of µs/s".into());
@@ -165,6 +179,8 @@ mod tests {
             min: 1000.0,
             max: 2000.0,
             rate_limit: Some(1000.0),
+            speed: None,
+            acceleration: None,
         }
     }
 
