@@ -9,7 +9,11 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// Path of a workspace binary in the same profile as the running test, built if missing.
+static BUILT: std::sync::Once = std::sync::Once::new();
+
+/// Path of a workspace binary in the same profile as the running test. The workspace's binaries
+/// are built once per test executable (`cargo test` alone only builds the binaries of packages
+/// that have tests, and a stale binary would test old code).
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     // target/<profile>/deps/<test> → target/<profile>
@@ -19,7 +23,7 @@ pub fn bin(name: &str) -> PathBuf {
         .expect("test executable lives in target/<profile>/deps")
         .to_path_buf();
     let path = dir.join(name);
-    if !path.exists() {
+    BUILT.call_once(|| {
         let release = dir.file_name().is_some_and(|p| p == "release");
         let mut cmd = Command::new(env!("CARGO"));
         cmd.current_dir(root())
@@ -29,7 +33,7 @@ pub fn bin(name: &str) -> PathBuf {
         }
         let status = cmd.status().expect("run cargo build");
         assert!(status.success(), "building the binaries failed");
-    }
+    });
     path
 }
 

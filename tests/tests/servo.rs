@@ -220,9 +220,7 @@ fn fail_safe_on_the_wire() {
         err.contains("Track → Hold") && err.contains("Hold → Silent"),
         "{err}"
     );
-    // Speed and acceleration were sent when the port opened. (They are sent again after a
-    // reconnection too, but the emulated board has not been seen to receive that resend: an
-    // open finding, see the closing note; not asserted.)
+    // Speed and acceleration were sent when the port opened and again after it came back.
     let log = board.snapshot();
     let speeds = log
         .commands

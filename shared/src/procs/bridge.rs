@@ -69,8 +69,7 @@ impl Line {
             match Board::open(self.kind, &self.path, self.baud) {
                 Ok(b) => {
                     eprintln!("servo-bridge: serial port {} is back", self.path);
-                    // Settings follow the first frame that gets through (bytes written the
-                    // instant a pseudo-terminal reopens were seen to vanish).
+                    // Settings follow the first frame that gets through.
                     self.needs_config = true;
                     self.board = Some(b);
                     self.backoff_ns = 100_000_000;
