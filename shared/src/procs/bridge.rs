@@ -342,3 +342,37 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     run_on(args, args.port.as_deref(), stop)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(on_silence: &str) -> Config {
+        let text = format!(
+            "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[servo]\non_silence = \"{on_silence}\"\n"
+        );
+        crate::config::parse(&text, std::path::Path::new("t.toml"), "t").unwrap()
+    }
+
+    #[test]
+    fn safe_outputs_hold_park_and_release() {
+        let last = [Some(1700.0), None];
+        let release = cfg("release");
+        assert_eq!(
+            safe_pulses(&release, &last, Output::Hold),
+            vec![(0, 1700.0), (1, 1520.0)],
+            "hold the last safe pulse, neutral if none"
+        );
+        assert_eq!(
+            safe_pulses(&release, &last, Output::Silent),
+            vec![(0, 0.0), (1, 0.0)],
+            "release: pulse 0"
+        );
+        let park = cfg("park");
+        assert_eq!(
+            safe_pulses(&park, &last, Output::Silent),
+            vec![(0, 1520.0), (1, 1520.0)],
+            "park: neutral"
+        );
+    }
+}
