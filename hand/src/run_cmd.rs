@@ -32,6 +32,11 @@ pub struct RunArgs {
     /// Output directory (default: runs/<name>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// `realtime` (default: hardware runs on the clock) or `lockstep` (with the emulated board:
+    /// the chain as fast as the machine allows, repeatable; the frames still go out at the
+    /// servo frame rate of the wall clock).
+    #[arg(long, default_value = "realtime")]
+    pub mode: Mode,
 }
 
 /// Write what an emulated board received: one row per channel command.
@@ -53,9 +58,13 @@ pub fn write_board_log(path: &Path, log: &BoardLog, channels: &[u8]) -> anyhow::
 
 pub fn run(args: RunArgs) -> Result<(), Failure> {
     let mut cfg = config::load(&args.config).map_err(usage)?;
-    // Hardware runs on the clock.
-    cfg.mode = Mode::Realtime;
-    cfg.source.ipc.mode = Some(Mode::Realtime);
+    if args.mode == Mode::Lockstep && !args.emulated_board {
+        return Err(usage(anyhow!(
+            "--mode lockstep is for the emulated board only: real servos run on the clock"
+        )));
+    }
+    cfg.mode = args.mode;
+    cfg.source.ipc.mode = Some(args.mode);
     if let Some(p) = &args.prefix {
         config::check_name(Path::new("--prefix"), "--prefix", p).map_err(usage)?;
         cfg.prefix = p.clone();

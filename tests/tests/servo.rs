@@ -28,56 +28,81 @@ fn config(dir: &Path, name: &str, duration: f64) -> String {
     p.display().to_string()
 }
 
+fn hand_run(dir: &Path, cfg: &str, mode: &str, out: &Path) -> String {
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(["run", "--emulated-board", "--mode", mode])
+        .args([
+            "--prefix",
+            &format!("run-{mode}-{}", std::process::id()),
+            "--config",
+            cfg,
+            "--out",
+        ])
+        .arg(out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    println!("{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "hand run in {}", dir.display());
+    stdout
+}
+
+fn channel0(out: &Path) -> Vec<f64> {
+    std::fs::read_to_string(out.join("board.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("0"))
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect()
+}
+
 #[test]
 fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
     let _g = serial();
     let dir = scratch("servo-run");
     let cfg = config(&dir, "thumb-sine-preview", 10.0);
-    let out = dir.join("run");
+    // Lockstep: the twin tracks exactly like the simulation, bit for bit.
+    let lock = dir.join("lockstep");
+    let stdout = hand_run(&dir, &cfg, "lockstep", &lock);
+    let inproc = dir.join("inproc");
     let o = Command::new(bin("hand"))
         .current_dir(root())
-        .args([
-            "run",
-            "--emulated-board",
-            "--prefix",
-            &format!("run-{}", std::process::id()),
-            "--config",
-            &cfg,
-            "--out",
-        ])
-        .arg(&out)
+        .args(["sim", "--in-process", "--config", &cfg, "--out"])
+        .arg(&inproc)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    println!("{stdout}{}", String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success());
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    for j in s["joints"].as_array().unwrap() {
-        // The simulation's bound for this case; realtime losses may add a little.
-        assert!(j["max_error_deg"].as_f64().unwrap() < 0.5, "{j}");
-    }
-    // The state is the twin's, marked estimated.
-    let states = std::fs::read_to_string(out.join("state.csv")).unwrap();
+    assert_eq!(
+        std::fs::read(lock.join("trajectory.csv")).unwrap(),
+        std::fs::read(inproc.join("trajectory.csv")).unwrap(),
+        "the twin's trajectory is the simulation's"
+    );
+    assert!(stdout.contains("last pulses 0: 0 µs, 1: 0 µs"), "{stdout}");
+    // Realtime, the thumb sine for 10 s end to end: the state is the twin's, marked estimated;
+    // about 50 frames a second reached the board inside the servo's range; the run ends released.
+    // (Its tracking error depends on this machine's scheduling and is reported, not asserted.)
+    let rt = dir.join("realtime");
+    let stdout = hand_run(&dir, &cfg, "realtime", &rt);
+    let states = std::fs::read_to_string(rt.join("state.csv")).unwrap();
     assert!(states
         .lines()
         .skip(1)
         .all(|l| l.split(',').nth(5) == Some("1")));
-    // About 50 frames a second reached the board, inside the servo's range, and the run ended
-    // released.
-    let board = std::fs::read_to_string(out.join("board.csv")).unwrap();
-    let ch0: Vec<f64> = board
-        .lines()
-        .skip(1)
-        .filter(|l| l.split(',').nth(1) == Some("0"))
-        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
-        .collect();
+    let ch0 = channel0(&rt);
     assert!(ch0.len() >= 400, "{} frames", ch0.len());
     assert_eq!(*ch0.last().unwrap(), 0.0, "released at the end");
     assert!(ch0[..ch0.len() - 1]
         .iter()
         .all(|p| (900.0..=2100.0).contains(p)));
     assert!(stdout.contains("last pulses 0: 0 µs, 1: 0 µs"), "{stdout}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rt.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        s["streams"][0]["sent"], 10_001,
+        "reference-gen published every period"
+    );
 }
 
 /// Pulses of channel 0 the board received in [from, to) (CLOCK_MONOTONIC ns).

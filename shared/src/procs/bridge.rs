@@ -6,17 +6,16 @@
 //! stay safe, and every way out (end, Ctrl-C, SIGTERM, errors) writes the safe state.
 
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
 
 use crate::clock::monotonic_ns;
 use crate::config::{Config, Silence};
-use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
-use crate::msg::{source, CommandSample, ReferenceSample, StateSample};
+use crate::ipc;
+use crate::msg::source;
 use crate::plant::Plant;
 use crate::servo::board::Board;
 use crate::servo::mapping::RateLimiter;
-use crate::sim::time_of;
 
+use super::plant_side::PlantSide;
 use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
 
 /// What the outputs are doing.
@@ -152,9 +151,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         Err(e) => eprintln!("servo-bridge: {path}: Get Errors failed: {e}"),
     }
     let (node, cleaned) = ipc::node("servo-bridge")?;
-    let mut commands = Inlet::<CommandSample>::open(&node, &bus, Stream::Command, 1)?;
-    let references = Probe::<ReferenceSample>::open(&node, &bus, Stream::Reference)?;
-    let mut states = Outlet::<StateSample>::open(&node, &bus, Stream::State)?;
+    let mut side = PlantSide::open(&node, &bus, &cfg, source::ESTIMATED, stop)?;
     eprintln!(
         "servo-bridge: {:?} board on {path}, {} channels at {} Hz, {} mode; reclaimed {cleaned} dead node(s)",
         cfg.servo.board,
@@ -174,28 +171,6 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         backoff_ns: 100_000_000,
         failures: 0,
     };
-    let command_name = commands.name().to_string();
-    {
-        let (c, r) = (&commands, &references);
-        ipc::wait_for_peers(
-            &mut [
-                (
-                    &command_name,
-                    "a publisher",
-                    "is the controller running with the same prefix?",
-                    &mut || c.publishers() >= 1,
-                ),
-                (
-                    r.name(),
-                    "a publisher",
-                    "is reference-gen running with the same prefix?",
-                    &mut || r.publishers() >= 1,
-                ),
-            ],
-            Duration::from_secs_f64(cfg.peer_timeout),
-            &|| stopped(stop),
-        )?;
-    }
     let n = cfg.joints();
     let last_k = cfg.steps() as u64;
     let mut twin = Plant::new(
@@ -204,25 +179,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         &cfg.initial_rates,
         cfg.plant_substeps,
     );
-    let publish = |states: &mut Outlet<StateSample>,
-                   twin: &Plant,
-                   k: u64,
-                   cmd: Option<(u64, &CommandSample, u64)>,
-                   lost: u64| {
-        states.publish(|s| {
-            s.k = k;
-            s.t = time_of(k as usize, cfg.period);
-            s.joints = n as u32;
-            s.source = source::ESTIMATED;
-            s.q = twin.q;
-            s.qd = twin.qd;
-            s.command_seq = cmd.map_or(u64::MAX, |c| c.0);
-            s.origin_ns = cmd.map_or(0, |c| c.1.origin_ns);
-            s.commands_lost = lost;
-            s.command_received_ns = cmd.map_or(0, |c| c.2);
-        })
-    };
-    publish(&mut states, &twin, 0, None, 0)?;
+    side.publish(&twin, 0, None)?;
     let frame_ns = (1e9 / cfg.servo.frame_rate) as u64;
     let frame_ms = (1e3 / cfg.servo.frame_rate).round() as u32;
     let hold_ns = (cfg.servo.timeout_periods as f64 * cfg.period * 1e9) as u64;
@@ -238,8 +195,8 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     let mut next_error_check = monotonic_ns() + 1_000_000_000;
     let guard = LoopGuard::enter();
     while !stopped(stop) && !done {
-        wait_next(&commands, cfg.wake)?;
-        if let Some(sample) = commands.newest()? {
+        wait_next(&side.commands, cfg.wake)?;
+        if let Some(sample) = side.commands.newest()? {
             let received = monotonic_ns();
             let cmd = *sample.payload();
             let seq = sample.user_header().seq;
@@ -251,13 +208,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
                 if twin.step(&cmd.tau, cfg.period).is_err() {
                     bad_values += 1;
                 } else {
-                    publish(
-                        &mut states,
-                        &twin,
-                        cmd.k + 1,
-                        Some((seq, &cmd, received)),
-                        commands.lost,
-                    )?;
+                    side.publish(&twin, cmd.k + 1, Some((seq, &cmd, received)))?;
                 }
             } else {
                 bad_values += 1;
@@ -326,9 +277,9 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
             Silence::Release => "released",
             Silence::Park => "parked",
         },
-        states.sent(),
-        commands.received,
-        commands.lost,
+        side.states.sent(),
+        side.commands.received,
+        side.commands.lost,
         bad_values,
         line.failures
     );

@@ -10,6 +10,7 @@ pub mod bridge;
 pub mod cli;
 pub mod controller;
 pub mod plant;
+pub mod plant_side;
 pub mod refgen;
 
 use std::path::PathBuf;

@@ -1,0 +1,88 @@
+//! The ports of the process in the plant's place (plant-sim or servo-bridge): commands in,
+//! states out, started in the order that makes start-up race-free (see the module above).
+
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use crate::config::Config;
+use crate::ipc::{self, Bus, Inlet, IpcError, Outlet, Probe, Stream, Svc};
+use crate::msg::{CommandSample, ReferenceSample, StateSample};
+use crate::plant::Plant;
+use crate::sim::time_of;
+
+use super::{stopped, ProcError};
+
+/// A command a state answers: its sequence number, the sample, when it was received.
+pub type Answer<'a> = (u64, &'a CommandSample, u64);
+
+pub struct PlantSide {
+    pub commands: Inlet<CommandSample>,
+    pub states: Outlet<StateSample>,
+    _references: Probe<ReferenceSample>,
+    joints: u32,
+    period: f64,
+    source: u32,
+}
+
+impl PlantSide {
+    /// Subscribe to commands, publish states, and wait for the controller and reference-gen.
+    pub fn open(
+        node: &iceoryx2::prelude::Node<Svc>,
+        bus: &Bus,
+        cfg: &Config,
+        source: u32,
+        stop: &AtomicBool,
+    ) -> Result<Self, ProcError> {
+        let commands = Inlet::<CommandSample>::open(node, bus, Stream::Command, 1)?;
+        let references = Probe::<ReferenceSample>::open(node, bus, Stream::Reference)?;
+        let states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
+        let command_name = commands.name().to_string();
+        {
+            let (c, r) = (&commands, &references);
+            ipc::wait_for_peers(
+                &mut [
+                    (
+                        &command_name,
+                        "a publisher",
+                        "is the controller running with the same prefix?",
+                        &mut || c.publishers() >= 1,
+                    ),
+                    (
+                        r.name(),
+                        "a publisher",
+                        "is reference-gen running with the same prefix?",
+                        &mut || r.publishers() >= 1,
+                    ),
+                ],
+                Duration::from_secs_f64(cfg.peer_timeout),
+                &|| stopped(stop),
+            )?;
+        }
+        Ok(PlantSide {
+            commands,
+            states,
+            _references: references,
+            joints: cfg.joints() as u32,
+            period: cfg.period,
+            source,
+        })
+    }
+
+    /// Publish the state of period `k` of `plant`, answering `cmd` (none for the initial state).
+    pub fn publish(&mut self, plant: &Plant, k: u64, cmd: Option<Answer>) -> Result<u64, IpcError> {
+        let (joints, period, source, lost) =
+            (self.joints, self.period, self.source, self.commands.lost);
+        self.states.publish(|s| {
+            s.k = k;
+            s.t = time_of(k as usize, period);
+            s.joints = joints;
+            s.source = source;
+            s.q = plant.q;
+            s.qd = plant.qd;
+            s.command_seq = cmd.map_or(u64::MAX, |c| c.0);
+            s.origin_ns = cmd.map_or(0, |c| c.1.origin_ns);
+            s.commands_lost = lost;
+            s.command_received_ns = cmd.map_or(0, |c| c.2);
+        })
+    }
+}
