@@ -664,11 +664,12 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
             format!("must be a whole number of periods ({period} s), got {duration} s"),
         ));
     }
-    if steps > 1e9 {
+    // Every period is recorded in memory (about 1 kB across the streams): cap a run at 5e6.
+    if steps > 5e6 {
         return Err(invalid(
             path,
             "run.duration",
-            "more than 1e9 periods".into(),
+            format!("{steps:.0} periods is more than the 5,000,000 a run can record; shorten the run or lengthen run.period"),
         ));
     }
     let plant_substeps = run.plant_substeps.unwrap_or(1);
