@@ -289,139 +289,144 @@ impl Recorder {
     /// Write `reference.csv`, `state.csv` and `command.csv`.
     pub fn write_streams(&self, dir: &Path, n: usize) -> Result<()> {
         let cols = |p: &'static str| (1..=n).map(move |j| format!("{p}{j}"));
-        let open = |name: &str| {
-            let path = dir.join(name);
-            csv::Writer::from_path(&path).with_context(|| format!("creating {}", path.display()))
+        let f = |v: &f64| v.to_string();
+        let head = |fixed: &[&str], per_joint: Vec<String>| -> Vec<String> {
+            fixed
+                .iter()
+                .map(|s| s.to_string())
+                .chain(per_joint)
+                .collect()
         };
-        let f = |v: f64| v.to_string();
-        let mut w = open("reference.csv")?;
-        let mut head: Vec<String> = [
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "k",
-            "t",
-            "scheduled_ns",
-            "deadline_misses",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        head.extend(cols("z").chain(cols("zd")).chain(cols("zdd")));
-        w.write_record(&head)?;
-        for r in &self.ref_rows {
-            let mut rec = vec![
-                r.stamp.seq.to_string(),
-                r.stamp.published_ns.to_string(),
-                r.received_ns.to_string(),
-                r.k.to_string(),
-                f(r.t),
-                r.scheduled_ns.to_string(),
-                r.deadline_misses.to_string(),
-            ];
-            rec.extend(
-                r.z[..n]
+        write_csv(
+            &dir.join("reference.csv"),
+            head(
+                &[
+                    "seq",
+                    "published_ns",
+                    "recorded_ns",
+                    "k",
+                    "t",
+                    "scheduled_ns",
+                    "deadline_misses",
+                ],
+                cols("z").chain(cols("zd")).chain(cols("zdd")).collect(),
+            ),
+            self.ref_rows.iter().map(|r| {
+                [r.stamp.seq, r.stamp.published_ns, r.received_ns, r.k]
                     .iter()
-                    .chain(&r.zd[..n])
-                    .chain(&r.zdd[..n])
-                    .map(|v| f(*v)),
-            );
-            w.write_record(&rec)?;
-        }
-        w.flush()?;
-        let mut w = open("state.csv")?;
-        let mut head: Vec<String> = [
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "k",
-            "t",
-            "source",
-            "command_seq",
-            "origin_ns",
-            "commands_lost",
-            "command_received_ns",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        head.extend(cols("q").chain(cols("qd")));
-        w.write_record(&head)?;
-        for r in &self.state_rows {
-            let s = &r.s;
-            let cmd_seq = if s.command_seq == u64::MAX {
-                String::new()
-            } else {
-                s.command_seq.to_string()
-            };
-            let mut rec = vec![
-                r.stamp.seq.to_string(),
-                r.stamp.published_ns.to_string(),
-                r.received_ns.to_string(),
-                s.k.to_string(),
-                f(s.t),
-                s.source.to_string(),
-                cmd_seq,
-                s.origin_ns.to_string(),
-                s.commands_lost.to_string(),
-                s.command_received_ns.to_string(),
-            ];
-            rec.extend(s.q[..n].iter().chain(&s.qd[..n]).map(|v| f(*v)));
-            w.write_record(&rec)?;
-        }
-        w.flush()?;
-        let mut w = open("command.csv")?;
-        let mut head: Vec<String> = [
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "k",
-            "t",
-            "flags",
-            "reference_seq",
-            "state_seq",
-            "origin_ns",
-            "controller_received_ns",
-            "abscissa",
-            "riccati_residual",
-            "solve_ns",
-            "cold_start",
-            "newton_iterations",
-            "deadline_misses",
-            "references_lost",
-            "states_lost",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        head.extend(cols("tau"));
-        w.write_record(&head)?;
-        for r in &self.cmd_rows {
-            let c = &r.c;
-            let mut rec = vec![
-                r.stamp.seq.to_string(),
-                r.stamp.published_ns.to_string(),
-                r.received_ns.to_string(),
-                c.k.to_string(),
-                f(c.t),
-                c.flags.to_string(),
-                c.reference_seq.to_string(),
-                c.state_seq.to_string(),
-                c.origin_ns.to_string(),
-                c.received_ns.to_string(),
-                f(c.abscissa),
-                f(c.residual),
-                c.solve_ns.to_string(),
-                c.cold_start.to_string(),
-                c.newton_iterations.to_string(),
-                c.deadline_misses.to_string(),
-                c.references_lost.to_string(),
-                c.states_lost.to_string(),
-            ];
-            rec.extend(c.tau[..n].iter().map(|v| f(*v)));
-            w.write_record(&rec)?;
-        }
-        w.flush()?;
-        Ok(())
+                    .map(u64::to_string)
+                    .chain([
+                        f(&r.t),
+                        r.scheduled_ns.to_string(),
+                        r.deadline_misses.to_string(),
+                    ])
+                    .chain(r.z[..n].iter().chain(&r.zd[..n]).chain(&r.zdd[..n]).map(f))
+                    .collect()
+            }),
+        )?;
+        write_csv(
+            &dir.join("state.csv"),
+            head(
+                &[
+                    "seq",
+                    "published_ns",
+                    "recorded_ns",
+                    "k",
+                    "t",
+                    "source",
+                    "command_seq",
+                    "origin_ns",
+                    "commands_lost",
+                    "command_received_ns",
+                ],
+                cols("q").chain(cols("qd")).collect(),
+            ),
+            self.state_rows.iter().map(|r| {
+                let s = &r.s;
+                let cmd_seq = if s.command_seq == u64::MAX {
+                    String::new()
+                } else {
+                    s.command_seq.to_string()
+                };
+                [r.stamp.seq, r.stamp.published_ns, r.received_ns, s.k]
+                    .iter()
+                    .map(u64::to_string)
+                    .chain([f(&s.t), s.source.to_string(), cmd_seq])
+                    .chain(
+                        [s.origin_ns, s.commands_lost, s.command_received_ns]
+                            .iter()
+                            .map(u64::to_string),
+                    )
+                    .chain(s.q[..n].iter().chain(&s.qd[..n]).map(f))
+                    .collect()
+            }),
+        )?;
+        write_csv(
+            &dir.join("command.csv"),
+            head(
+                &[
+                    "seq",
+                    "published_ns",
+                    "recorded_ns",
+                    "k",
+                    "t",
+                    "flags",
+                    "reference_seq",
+                    "state_seq",
+                    "origin_ns",
+                    "controller_received_ns",
+                    "abscissa",
+                    "riccati_residual",
+                    "solve_ns",
+                    "cold_start",
+                    "newton_iterations",
+                    "deadline_misses",
+                    "references_lost",
+                    "states_lost",
+                ],
+                cols("tau").collect(),
+            ),
+            self.cmd_rows.iter().map(|r| {
+                let c = &r.c;
+                [r.stamp.seq, r.stamp.published_ns, r.received_ns, c.k]
+                    .iter()
+                    .map(u64::to_string)
+                    .chain([f(&c.t), c.flags.to_string()])
+                    .chain(
+                        [c.reference_seq, c.state_seq, c.origin_ns, c.received_ns]
+                            .iter()
+                            .map(u64::to_string),
+                    )
+                    .chain([f(&c.abscissa), f(&c.residual), c.solve_ns.to_string()])
+                    .chain(
+                        [c.cold_start, c.newton_iterations]
+                            .iter()
+                            .map(u32::to_string),
+                    )
+                    .chain(
+                        [c.deadline_misses, c.references_lost, c.states_lost]
+                            .iter()
+                            .map(u64::to_string),
+                    )
+                    .chain(c.tau[..n].iter().map(f))
+                    .collect()
+            }),
+        )
     }
+}
+
+/// One CSV file: a header and rows of fields.
+fn write_csv(
+    path: &Path,
+    head: Vec<String>,
+    rows: impl Iterator<Item = Vec<String>>,
+) -> Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    w.write_record(&head)?;
+    for r in rows {
+        w.write_record(&r)?;
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))
 }

@@ -308,26 +308,9 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
         stream: Stream,
         buffer: usize,
     ) -> Result<Self, IpcError> {
-        let name = bus.service_name(stream);
         let service = open_pubsub::<T>(node, bus, stream)?;
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(buffer.clamp(1, RECORD_BUFFER))
-            .create()
-            .map_err(|e| svc_err(&name, "cannot create the subscriber", e))?;
-        let listener = open_event(node, bus, stream)?
-            .listener_builder()
-            .create()
-            .map_err(|e| svc_err(&name, "cannot create the listener", e))?;
-        Ok(Inlet {
-            name,
-            service,
-            subscriber,
-            listener,
-            next_seq: None,
-            received: 0,
-            lost: 0,
-        })
+        let events = open_event(node, bus, stream)?;
+        Self::assemble(bus.service_name(stream), service, &events, buffer)
     }
 
     /// Subscribe passively to an existing stream, demanding nothing of its settings (a monitor
@@ -348,16 +331,27 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             .user_header::<Stamp>()
             .open()
             .map_err(|e| svc_err(&name, "cannot open the publish-subscribe service", e))?;
+        let events = node
+            .service_builder(&sname)
+            .event()
+            .open()
+            .map_err(|e| svc_err(&name, "cannot open the event service", e))?;
+        Self::assemble(name, service, &events, buffer)
+    }
+
+    /// The subscriber and listener on opened services.
+    fn assemble(
+        name: String,
+        service: PubSub<T>,
+        events: &event::PortFactory<Svc>,
+        buffer: usize,
+    ) -> Result<Self, IpcError> {
         let subscriber = service
             .subscriber_builder()
             .buffer_size(buffer.clamp(1, RECORD_BUFFER))
             .create()
             .map_err(|e| svc_err(&name, "cannot create the subscriber", e))?;
-        let listener = node
-            .service_builder(&sname)
-            .event()
-            .open()
-            .map_err(|e| svc_err(&name, "cannot open the event service", e))?
+        let listener = events
             .listener_builder()
             .create()
             .map_err(|e| svc_err(&name, "cannot create the listener", e))?;
