@@ -1,7 +1,6 @@
 //! controller: on every reference sample, one finite-horizon SDRE step at the newest state.
 
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
 
 use crate::clock::monotonic_ns;
 use crate::config::Mode;
@@ -10,7 +9,9 @@ use crate::model::MAX_JOINTS;
 use crate::msg::{flags, CommandSample, ReferenceSample, StateSample};
 use crate::sdre::{AnyTracker, StepInput};
 
-use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
+use super::{
+    linger, setup, stopped, wait_for_publishers, wait_next, LoopGuard, ProcArgs, ProcError,
+};
 
 /// The newest state the controller knows.
 #[derive(Clone, Copy)]
@@ -50,27 +51,22 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         bus.finger
     );
     let (rn, sn) = (references.name().to_string(), states.name().to_string());
-    {
-        let (r, s) = (&references, &states);
-        ipc::wait_for_peers(
-            &mut [
-                (
-                    &rn,
-                    "a publisher",
-                    "is reference-gen running with the same prefix?",
-                    &mut || r.publishers() >= 1,
-                ),
-                (
-                    &sn,
-                    "a publisher",
-                    "is plant-sim (or servo-bridge) running with the same prefix?",
-                    &mut || s.publishers() >= 1,
-                ),
-            ],
-            Duration::from_secs_f64(cfg.peer_timeout),
-            &|| stopped(stop),
-        )?;
-    }
+    wait_for_publishers(
+        &[
+            (
+                rn.as_str(),
+                "is reference-gen running with the same prefix?",
+                &|| references.publishers(),
+            ),
+            (
+                sn.as_str(),
+                "is plant-sim (or servo-bridge) running with the same prefix?",
+                &|| states.publishers(),
+            ),
+        ],
+        &cfg,
+        stop,
+    )?;
     let n = cfg.joints();
     let period_ns = (cfg.period * 1e9) as u64;
     let mut tracker = AnyTracker::new(&cfg.finger, &cfg.weights, cfg.variant, cfg.duration);

@@ -110,6 +110,31 @@ impl Drop for LoopGuard {
     }
 }
 
+/// Wait (up to `ipc.peer_timeout`) until each `(service, hint, publishers)` stream has a
+/// publisher, which proves its process has subscribed to everything it needs; the timeout error
+/// names the first stream still missing one and the hint says which process to start.
+pub(crate) fn wait_for_publishers(
+    peers: &[(&str, &str, &dyn Fn() -> usize)],
+    cfg: &Config,
+    stop: &AtomicBool,
+) -> Result<(), ProcError> {
+    let mut ready: Vec<_> = peers
+        .iter()
+        .map(|(_, _, count)| move || count() >= 1)
+        .collect();
+    let mut conditions: Vec<(&str, &str, &str, &mut dyn FnMut() -> bool)> = peers
+        .iter()
+        .zip(ready.iter_mut())
+        .map(|((name, hint, _), r)| (*name, "a publisher", *hint, r as &mut dyn FnMut() -> bool))
+        .collect();
+    crate::ipc::wait_for_peers(
+        &mut conditions,
+        Duration::from_secs_f64(cfg.peer_timeout),
+        &|| stopped(stop),
+    )?;
+    Ok(())
+}
+
 /// Poll interval of blocking waits, so a stop request is seen quickly.
 pub const WAIT_SLICE: Duration = Duration::from_millis(10);
 

@@ -2,15 +2,14 @@
 //! states out, started in the order that makes start-up race-free (see the module above).
 
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
 
 use crate::config::Config;
-use crate::ipc::{self, Bus, Inlet, IpcError, Outlet, Probe, Stream, Svc};
+use crate::ipc::{Bus, Inlet, IpcError, Outlet, Probe, Stream, Svc};
 use crate::msg::{CommandSample, ReferenceSample, StateSample};
 use crate::plant::Plant;
 use crate::sim::time_of;
 
-use super::{stopped, ProcError};
+use super::{wait_for_publishers, ProcError};
 
 /// A command a state answers: its sequence number, the sample, when it was received.
 pub type Answer<'a> = (u64, &'a CommandSample, u64);
@@ -37,27 +36,22 @@ impl PlantSide {
         let references = Probe::<ReferenceSample>::open(node, bus, Stream::Reference)?;
         let states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
         let command_name = commands.name().to_string();
-        {
-            let (c, r) = (&commands, &references);
-            ipc::wait_for_peers(
-                &mut [
-                    (
-                        &command_name,
-                        "a publisher",
-                        "is the controller running with the same prefix?",
-                        &mut || c.publishers() >= 1,
-                    ),
-                    (
-                        r.name(),
-                        "a publisher",
-                        "is reference-gen running with the same prefix?",
-                        &mut || r.publishers() >= 1,
-                    ),
-                ],
-                Duration::from_secs_f64(cfg.peer_timeout),
-                &|| stopped(stop),
-            )?;
-        }
+        wait_for_publishers(
+            &[
+                (
+                    command_name.as_str(),
+                    "is the controller running with the same prefix?",
+                    &|| commands.publishers(),
+                ),
+                (
+                    references.name(),
+                    "is reference-gen running with the same prefix?",
+                    &|| references.publishers(),
+                ),
+            ],
+            cfg,
+            stop,
+        )?;
         Ok(PlantSide {
             commands,
             states,

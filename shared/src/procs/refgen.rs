@@ -2,7 +2,6 @@
 //! period with its preview window, in lockstep with the plant's state or on absolute deadlines.
 
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
 
 use crate::clock::{monotonic_ns, sleep_until};
 use crate::config::Mode;
@@ -10,7 +9,9 @@ use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
 use crate::msg::{CommandSample, ReferenceSample, StateSample};
 use crate::sim::time_of;
 
-use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
+use super::{
+    linger, setup, stopped, wait_for_publishers, wait_next, LoopGuard, ProcArgs, ProcError,
+};
 
 /// Run reference-gen until the last period is published (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
@@ -29,27 +30,22 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         bus.finger
     );
     let sn = states.name().to_string();
-    {
-        let (c, s) = (&commands, &states);
-        ipc::wait_for_peers(
-            &mut [
-                (
-                    c.name(),
-                    "a publisher",
-                    "is the controller running with the same prefix?",
-                    &mut || c.publishers() >= 1,
-                ),
-                (
-                    &sn,
-                    "a publisher",
-                    "is plant-sim (or servo-bridge) running with the same prefix?",
-                    &mut || s.publishers() >= 1,
-                ),
-            ],
-            Duration::from_secs_f64(cfg.peer_timeout),
-            &|| stopped(stop),
-        )?;
-    }
+    wait_for_publishers(
+        &[
+            (
+                commands.name(),
+                "is the controller running with the same prefix?",
+                &|| commands.publishers(),
+            ),
+            (
+                sn.as_str(),
+                "is plant-sim (or servo-bridge) running with the same prefix?",
+                &|| states.publishers(),
+            ),
+        ],
+        &cfg,
+        stop,
+    )?;
     let n = cfg.joints();
     let last = cfg.steps() as u64;
     let points = cfg.preview_points;
