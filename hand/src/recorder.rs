@@ -10,7 +10,7 @@ use shared::clock::monotonic_ns;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
 use shared::latency::Stage;
 use shared::model::MAX_JOINTS;
-use shared::msg::{CommandSample, ReferenceSample, Stamp, StateSample};
+use shared::msg::{CommandSample, ReferenceSample, ServoSample, Stamp, StateSample};
 use shared::sdre::Diagnostics;
 use shared::sim::Row;
 
@@ -34,6 +34,13 @@ pub struct StateRow {
     pub stamp: Stamp,
     pub received_ns: u64,
     pub s: StateSample,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct ServoRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub s: ServoSample,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -67,6 +74,7 @@ pub mod stage {
     pub const PLANT: usize = 4;
     pub const END_TO_END: usize = 5;
     pub const JITTER: usize = 6;
+    pub const SERIAL_WRITE: usize = 7;
 }
 
 fn stages() -> Vec<Stage> {
@@ -99,6 +107,10 @@ fn stages() -> Vec<Stage> {
             "reference-gen jitter",
             "reference published after its absolute deadline (realtime)",
         ),
+        Stage::new(
+            "bridge serial write",
+            "one servo frame written and flushed to the serial port (servo bridge)",
+        ),
     ]
 }
 
@@ -107,9 +119,12 @@ pub struct Recorder {
     refs: Inlet<ReferenceSample>,
     states: Inlet<StateSample>,
     cmds: Inlet<CommandSample>,
+    /// The bridge's frames (runs with the servo bridge).
+    servo: Option<Inlet<ServoSample>>,
     pub ref_rows: Vec<RefRow>,
     pub state_rows: Vec<StateRow>,
     pub cmd_rows: Vec<CmdRow>,
+    pub servo_rows: Vec<ServoRow>,
     /// Publish stamps of the commands by sequence number (for the command → plant stage).
     cmd_published: Vec<u64>,
     /// Per-stage latency histograms, filled as samples arrive.
@@ -117,20 +132,27 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Subscribe before the process set starts, so nothing is missed.
-    pub fn open(bus: &Bus, periods: usize) -> Result<Self> {
+    /// Subscribe before the process set starts, so nothing is missed; `frames`: the servo
+    /// bridge's frames too (expected over `seconds`).
+    pub fn open(bus: &Bus, periods: usize, frames: Option<f64>) -> Result<Self> {
         let (node, _) = ipc::node("hand-recorder")?;
         let refs = Inlet::open(&node, bus, Stream::Reference, RECORD_BUFFER)?;
         let states = Inlet::open(&node, bus, Stream::State, RECORD_BUFFER)?;
         let cmds = Inlet::open(&node, bus, Stream::Command, RECORD_BUFFER)?;
+        let servo = match frames {
+            Some(_) => Some(Inlet::open(&node, bus, Stream::Servo, RECORD_BUFFER)?),
+            None => None,
+        };
         Ok(Recorder {
             _node: node,
             refs,
             states,
             cmds,
+            servo,
             ref_rows: Vec::with_capacity(periods),
             state_rows: Vec::with_capacity(periods),
             cmd_rows: Vec::with_capacity(periods),
+            servo_rows: Vec::with_capacity(frames.map_or(0, |f| f.ceil() as usize + 16)),
             cmd_published: vec![0; periods],
             stages: stages(),
         })
@@ -139,7 +161,6 @@ impl Recorder {
     /// Wait for the next command (or `timeout`), then take everything pending.
     pub fn poll(&mut self, timeout: Duration) -> Result<()> {
         self.cmds.wait(timeout)?;
-        let now = monotonic_ns();
         let (refs, stg) = (&mut self.ref_rows, &mut self.stages);
         self.refs.drain(|st, r| {
             let p = &r.preview[0];
@@ -148,7 +169,7 @@ impl Recorder {
             }
             refs.push(RefRow {
                 stamp: *st,
-                received_ns: now,
+                received_ns: monotonic_ns(),
                 k: r.k,
                 t: r.t,
                 scheduled_ns: r.scheduled_ns,
@@ -166,7 +187,7 @@ impl Recorder {
         self.cmds.drain(|stamp, c| {
             cmds.push(CmdRow {
                 stamp: *stamp,
-                received_ns: now,
+                received_ns: monotonic_ns(),
                 c: *c,
             });
             if let Some(slot) = published.get_mut(stamp.seq as usize) {
@@ -180,7 +201,7 @@ impl Recorder {
         self.states.drain(|stamp, s| {
             states.push(StateRow {
                 stamp: *stamp,
-                received_ns: now,
+                received_ns: monotonic_ns(),
                 s: *s,
             });
             if s.command_seq != u64::MAX {
@@ -191,6 +212,19 @@ impl Recorder {
                 st[stage::END_TO_END].record(s.origin_ns, stamp.published_ns);
             }
         })?;
+        if let Some(servo) = self.servo.as_mut() {
+            let (rows, st) = (&mut self.servo_rows, &mut self.stages);
+            servo.drain(|stamp, s| {
+                rows.push(ServoRow {
+                    stamp: *stamp,
+                    received_ns: monotonic_ns(),
+                    s: *s,
+                });
+                if s.write_done_ns != 0 {
+                    st[stage::SERIAL_WRITE].record(s.write_started_ns, s.write_done_ns);
+                }
+            })?;
+        }
         Ok(())
     }
 
@@ -204,7 +238,7 @@ impl Recorder {
         let sent = |last: Option<u64>| last.map_or(0, |s| s + 1);
         let last_cmd = self.cmd_rows.last().map(|r| r.c);
         let last_state = self.state_rows.last().map(|r| r.s);
-        vec![
+        let mut v = vec![
             StreamStats {
                 stream: self.refs.name().to_string(),
                 sent: sent(self.ref_rows.last().map(|r| r.stamp.seq)),
@@ -229,7 +263,76 @@ impl Recorder {
                 lost_by_consumer: last_state.map_or(0, |s| s.commands_lost),
                 deadline_misses: last_cmd.map_or(0, |c| c.deadline_misses),
             },
+        ];
+        if let Some(servo) = &self.servo {
+            v.push(StreamStats {
+                stream: servo.name().to_string(),
+                sent: sent(self.servo_rows.last().map(|r| r.stamp.seq)),
+                received: servo.received,
+                lost: servo.lost,
+                lost_by_consumer: 0,
+                deadline_misses: 0,
+            });
+        }
+        v
+    }
+
+    /// Write `servo.csv` (runs with the servo bridge): one row per frame written.
+    pub fn write_servo(&self, dir: &Path) -> Result<()> {
+        if self.servo.is_none() {
+            return Ok(());
+        }
+        let channels: Vec<u32> = self.servo_rows.first().map_or(Vec::new(), |r| {
+            r.s.channel[..(r.s.channels as usize).min(shared::msg::MAX_CHANNELS)].to_vec()
+        });
+        let head = [
+            "seq",
+            "published_ns",
+            "recorded_ns",
+            "frame",
+            "k",
+            "output",
+            "write_started_ns",
+            "write_done_ns",
+            "serial_failures",
         ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(channels.iter().map(|c| format!("ch{c}_us")))
+        .collect();
+        write_csv(
+            &dir.join("servo.csv"),
+            head,
+            self.servo_rows.iter().map(|r| {
+                let s = &r.s;
+                let out = match s.output {
+                    shared::msg::output::TRACK => "track",
+                    shared::msg::output::HOLD => "hold",
+                    _ => "safe",
+                };
+                [
+                    r.stamp.seq,
+                    r.stamp.published_ns,
+                    r.received_ns,
+                    s.frame,
+                    s.k,
+                ]
+                .iter()
+                .map(u64::to_string)
+                .chain([out.to_string()])
+                .chain(
+                    [s.write_started_ns, s.write_done_ns, s.serial_failures]
+                        .iter()
+                        .map(u64::to_string),
+                )
+                .chain(
+                    s.pulse_us[..(s.channels as usize).min(shared::msg::MAX_CHANNELS)]
+                        .iter()
+                        .map(|p| p.to_string()),
+                )
+                .collect()
+            }),
+        )
     }
 
     /// Join the streams per period: state k, reference k and command k → one row. Periods with

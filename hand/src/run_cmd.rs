@@ -56,6 +56,41 @@ pub fn write_board_log(path: &Path, log: &BoardLog, channels: &[u8]) -> anyhow::
     Ok(())
 }
 
+/// An emulated board of the configuration's kind on a pseudo-terminal linked at
+/// `out/board.tty`.
+pub fn start_emulated(cfg: &config::Config, out: &Path) -> Result<EmulatedBoard, Failure> {
+    let link = out.join("board.tty");
+    let b = EmulatedBoard::start(cfg.servo.board, &link)
+        .with_context(|| format!("starting the emulated board on {}", link.display()))
+        .map_err(runtime)?;
+    println!("emulated {:?} board on {}", cfg.servo.board, link.display());
+    Ok(b)
+}
+
+/// Write what the emulated board decoded to `out/board.csv` and print its summary.
+pub fn finish_emulated(b: &EmulatedBoard, cfg: &config::Config, out: &Path) -> Result<(), Failure> {
+    let log = b.snapshot();
+    let channels: Vec<u8> = cfg.servo.channels.iter().map(|c| c.channel).collect();
+    write_board_log(&out.join("board.csv"), &log, &channels).map_err(runtime)?;
+    let last: Vec<String> = channels
+        .iter()
+        .map(|ch| {
+            format!(
+                "{ch}: {}",
+                log.last_pulse(*ch)
+                    .map_or("—".into(), |p| format!("{p} µs"))
+            )
+        })
+        .collect();
+    println!(
+        "emulated board: {} commands decoded, {} bytes of garbage; last pulses {}",
+        log.commands.len(),
+        log.garbage,
+        last.join(", ")
+    );
+    Ok(())
+}
+
 pub fn run(args: RunArgs) -> Result<(), Failure> {
     let mut cfg = config::load(&args.config).map_err(usage)?;
     if args.mode == Mode::Lockstep && !args.emulated_board {
@@ -78,12 +113,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         .map_err(runtime)?;
     println!("{}", crate::sim_cmd::describe_config(&cfg));
     let emulated = if args.emulated_board {
-        let link = out.join("board.tty");
-        let b = EmulatedBoard::start(cfg.servo.board, &link)
-            .with_context(|| "starting the emulated board")
-            .map_err(runtime)?;
-        println!("emulated {:?} board on {}", cfg.servo.board, link.display());
-        Some(b)
+        Some(start_emulated(&cfg, &out)?)
     } else {
         None
     };
@@ -100,25 +130,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     let result =
         crate::sim_cmd::processes_with(&cfg, &out, "servo-bridge", &["--port".to_string(), port]);
     if let Some(b) = &emulated {
-        let log = b.snapshot();
-        let channels: Vec<u8> = cfg.servo.channels.iter().map(|c| c.channel).collect();
-        write_board_log(&out.join("board.csv"), &log, &channels).map_err(runtime)?;
-        let last: Vec<String> = channels
-            .iter()
-            .map(|ch| {
-                format!(
-                    "{ch}: {}",
-                    log.last_pulse(*ch)
-                        .map_or("—".into(), |p| format!("{p} µs"))
-                )
-            })
-            .collect();
-        println!(
-            "emulated board: {} commands decoded, {} bytes of garbage; last pulses {}",
-            log.commands.len(),
-            log.garbage,
-            last.join(", ")
-        );
+        finish_emulated(b, &cfg, &out)?;
     }
     if out.join("trajectory.csv").exists() {
         if let Ok(paths) = crate::plot::plot_run(&out) {
@@ -166,14 +178,7 @@ pub fn servo(a: ServoArgs) -> Result<(), Failure> {
     let mut b = Board::open(a.board, &a.port, a.baud)
         .map_err(|e| usage(anyhow!("cannot open serial port {}: {e}", a.port)))?;
     if let Ok(Some(errs)) = b.errors() {
-        println!(
-            "board errors: {}",
-            if errs.is_empty() {
-                "none".into()
-            } else {
-                errs.join(", ")
-            }
-        );
+        println!("board errors: {errs}");
     }
     if a.sweep {
         let steps = 100;

@@ -268,7 +268,9 @@ pub fn processes_with(
         lossless: cfg.mode == Mode::Lockstep,
     };
     let periods = cfg.steps() + 1;
-    let mut recorder = Recorder::open(&bus, periods).map_err(runtime)?;
+    // With the servo bridge, its frames too (about duration × frame rate of them).
+    let frames = (plant == "servo-bridge").then_some(cfg.duration * cfg.servo.frame_rate);
+    let mut recorder = Recorder::open(&bus, periods, frames).map_err(runtime)?;
     install_handler()?;
     let common = vec![
         "--config".to_string(),
@@ -336,6 +338,8 @@ pub fn processes_with(
     };
     let statuses = set.stop(Duration::from_millis(700));
     let wall = started.elapsed().as_secs_f64();
+    // What the set published on its way out (the bridge's safe frame).
+    let _ = recorder.poll(Duration::ZERO);
     // A child that was killed leaves its node behind; reclaim it.
     if let Ok((node, _)) = shared::ipc::node("hand-cleanup") {
         let _ = node.try_cleanup_dead_nodes();
@@ -357,11 +361,13 @@ pub fn processes_with(
     };
     // Whatever happened, keep what was recorded.
     recorder.write_streams(out, cfg.joints()).map_err(runtime)?;
+    recorder.write_servo(out).map_err(runtime)?;
     write(cfg, out, &rows, &report)?;
     report.print();
     println!(
-        "wrote {}/{{config.toml,trajectory.csv,reference.csv,state.csv,command.csv,summary.json}}",
-        out.display()
+        "wrote {}/{{config.toml,trajectory.csv,reference.csv,state.csv,command.csv,{}summary.json}}",
+        out.display(),
+        if frames.is_some() { "servo.csv," } else { "" }
     );
     match end {
         End::Complete => {

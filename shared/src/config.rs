@@ -187,6 +187,7 @@ impl Wake {
         match self {
             Wake::Event => "event",
             Wake::Spin => "spin",
+            Wake::Hybrid => "hybrid",
         }
     }
 }
@@ -197,7 +198,10 @@ impl std::str::FromStr for Wake {
         match s {
             "event" => Ok(Wake::Event),
             "spin" => Ok(Wake::Spin),
-            _ => Err(format!("unknown wake-up `{s}`; expected event or spin")),
+            "hybrid" => Ok(Wake::Hybrid),
+            _ => Err(format!(
+                "unknown wake-up `{s}`; expected event, spin or hybrid"
+            )),
         }
     }
 }
@@ -210,6 +214,10 @@ pub enum Wake {
     Event,
     /// Poll the subscriber in a busy loop (lowest latency, one core per process).
     Spin,
+    /// Sleep to an absolute deadline `ipc.spin_margin` before the next sample is due (the
+    /// period's schedule is known), then poll: spin latency at a fraction of a core. In
+    /// lockstep there is no schedule and it spins.
+    Hybrid,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -221,9 +229,13 @@ pub struct IpcToml {
     /// lockstep | realtime (default lockstep).
     #[serde(default)]
     pub mode: Option<Mode>,
-    /// event | spin (default event).
+    /// event | spin | hybrid (default event).
     #[serde(default)]
     pub wake: Option<Wake>,
+    /// Hybrid wake-up: seconds before a sample is due that a process stops sleeping and starts
+    /// polling (default 0.0003).
+    #[serde(default)]
+    pub spin_margin: Option<f64>,
     /// Seconds a process waits for its peers at start (default 5).
     #[serde(default)]
     pub peer_timeout: Option<f64>,
@@ -345,6 +357,8 @@ pub struct Config {
     pub prefix: String,
     pub mode: Mode,
     pub wake: Wake,
+    /// Hybrid wake-up margin (ns).
+    pub spin_margin_ns: u64,
     pub peer_timeout: f64,
     pub servo: ServoSettings,
     /// The document it came from (written next to every run).
@@ -708,6 +722,14 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         "ipc.peer_timeout",
         file.ipc.peer_timeout.unwrap_or(5.0),
     )?;
+    let spin_margin = file.ipc.spin_margin.unwrap_or(0.0003);
+    if !(spin_margin.is_finite() && (0.0..=1.0).contains(&spin_margin)) {
+        return Err(invalid(
+            path,
+            "ipc.spin_margin",
+            format!("must be between 0 and 1 s, got {spin_margin}"),
+        ));
+    }
     let rt = &file.realtime;
     for (key, req) in [
         ("realtime", Some(rt.request(""))),
@@ -749,8 +771,44 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         c.validate(n)
             .map_err(|e| invalid(path, &format!("servo.channels[{}]", i + 1), e.to_string()))?;
     }
+    let board = sv.board.unwrap_or(BoardKind::Maestro);
+    if channels.len() > crate::msg::MAX_CHANNELS {
+        return Err(invalid(
+            path,
+            "servo.channels",
+            format!(
+                "{} channels; at most {} are supported",
+                channels.len(),
+                crate::msg::MAX_CHANNELS
+            ),
+        ));
+    }
+    let highest = match board {
+        BoardKind::Maestro => 23,
+        BoardKind::Ssc32 => 31,
+    };
+    for (i, c) in channels.iter().enumerate() {
+        let key = format!("servo.channels[{}].channel", i + 1);
+        if c.channel > highest {
+            return Err(invalid(
+                path,
+                &key,
+                format!(
+                    "channel {} does not exist on a {board:?} board (0 to {highest})",
+                    c.channel
+                ),
+            ));
+        }
+        if channels[..i].iter().any(|o| o.channel == c.channel) {
+            return Err(invalid(
+                path,
+                &key,
+                format!("channel {} appears twice in the table", c.channel),
+            ));
+        }
+    }
     let servo = ServoSettings {
-        board: sv.board.unwrap_or(BoardKind::Maestro),
+        board,
         port: sv.port.clone(),
         baud: sv.baud.unwrap_or(115_200),
         frame_rate: positive(path, "servo.frame_rate", sv.frame_rate.unwrap_or(50.0))?,
@@ -780,6 +838,7 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         prefix,
         mode: file.ipc.mode.unwrap_or(Mode::Lockstep),
         wake: file.ipc.wake.unwrap_or(Wake::Event),
+        spin_margin_ns: (spin_margin * 1e9).round() as u64,
         peer_timeout,
         servo,
         source: file,

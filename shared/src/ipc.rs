@@ -88,6 +88,8 @@ pub enum Stream {
     Reference,
     State,
     Command,
+    /// What the servo bridge wrote to the board.
+    Servo,
 }
 
 impl Stream {
@@ -96,6 +98,7 @@ impl Stream {
             Stream::Reference => "reference",
             Stream::State => "state",
             Stream::Command => "command",
+            Stream::Servo => "servo",
         }
     }
 }

@@ -120,6 +120,42 @@ pub struct CommandSample {
     pub states_lost: u64,
 }
 
+/// Most servo channels a bridge drives (a Mini Maestro 24 has 24).
+pub const MAX_CHANNELS: usize = 24;
+
+/// What the bridge's outputs were doing when it wrote a frame (DESIGN.md §7).
+pub mod output {
+    /// Following the digital twin.
+    pub const TRACK: u32 = 0;
+    /// Holding the last safe pulses (commands stale).
+    pub const HOLD: u32 = 1;
+    /// Parked or released (silence, or the bridge stopping).
+    pub const SAFE: u32 = 2;
+}
+
+/// One servo frame as the bridge wrote it to the board (the `servo` stream of DESIGN.md §2).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
+#[type_name("hand::ServoSample")]
+pub struct ServoSample {
+    /// Frame index, from 0.
+    pub frame: u64,
+    /// Period of the twin's state the pulses were computed from.
+    pub k: u64,
+    /// Channels in use, and one of [`output`].
+    pub channels: u32,
+    pub output: u32,
+    /// Channel numbers and pulse widths (µs; 0 releases the channel).
+    pub channel: [u32; MAX_CHANNELS],
+    pub pulse_us: [f64; MAX_CHANNELS],
+    /// CLOCK_MONOTONIC ns around the serial write (write and flush); both 0 when the frame did
+    /// not reach the port (port down).
+    pub write_started_ns: u64,
+    pub write_done_ns: u64,
+    /// Serial failures so far.
+    pub serial_failures: u64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,6 +172,10 @@ mod tests {
         assert_eq!(
             std::mem::size_of::<StateSample>(),
             8 * 2 + 8 + 16 * MAX_JOINTS + 32
+        );
+        assert_eq!(
+            std::mem::size_of::<ServoSample>(),
+            8 * 2 + 8 + 12 * MAX_CHANNELS + 24
         );
     }
 }

@@ -171,3 +171,38 @@ fn realtime_and_servo_keys_are_validated() {
     );
     assert_eq!(c.servo.board, shared::servo::emulator::BoardKind::Ssc32);
 }
+
+#[test]
+fn servo_channel_numbers_fit_the_board_and_appear_once() {
+    let ch = |n: u8| {
+        format!("[[servo.channels]]\nchannel = {n}\nweights = [1.0, 0.0]\ngain = 500.0\nneutral = 1500.0\nmin = 1000.0\nmax = 2000.0\n")
+    };
+    let m = message(&format!("{BASE}{}", ch(24)));
+    assert!(
+        m.contains("servo.channels[1].channel") && m.contains("0 to 23"),
+        "a Maestro has channels 0 to 23: {m}"
+    );
+    let c = parse(&format!("{BASE}[servo]\nboard = \"ssc32\"\n{}", ch(31))).unwrap();
+    assert_eq!(c.servo.channels[0].channel, 31, "an SSC-32 has 32 channels");
+    let m = message(&format!("{BASE}{}{}", ch(3), ch(3)));
+    assert!(
+        m.contains("servo.channels[2].channel") && m.contains("twice"),
+        "{m}"
+    );
+}
+
+#[test]
+fn wake_ups_and_the_spin_margin() {
+    let c = parse(BASE).unwrap();
+    assert_eq!(c.wake, config::Wake::Event);
+    assert_eq!(c.spin_margin_ns, 300_000, "documented default 0.0003 s");
+    let c = parse(&format!(
+        "{BASE}[ipc]\nwake = \"hybrid\"\nspin_margin = 0.0005\n"
+    ))
+    .unwrap();
+    assert_eq!((c.wake, c.spin_margin_ns), (config::Wake::Hybrid, 500_000));
+    let m = message(&format!("{BASE}[ipc]\nspin_margin = -1.0\n"));
+    assert!(m.contains("ipc.spin_margin"), "{m}");
+    let m = message(&format!("{BASE}[ipc]\nwake = \"sometimes\"\n"));
+    assert!(m.contains("sometimes"), "{m}");
+}

@@ -1,5 +1,5 @@
-//! The periodic loops of reference-gen, controller and plant-sim: the three processes' logic
-//! runs here on three threads over real iceoryx2 services, under a counting allocator that
+//! The periodic loops of reference-gen, controller and plant-sim (or the servo bridge on an
+//! emulated board): the processes' logic runs here on threads over real iceoryx2 services, under a counting allocator that
 //! counts what a thread allocates while inside its periodic loop, apart for what iceoryx2
 //! allocates inside its own calls.
 //!
@@ -11,7 +11,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use shared::procs::{controller, plant, refgen, ProcArgs};
+use shared::procs::{bridge, controller, plant, refgen, ProcArgs};
+use shared::servo::emulator::{BoardKind, EmulatedBoard};
 
 struct Counting;
 static IN_LOOPS: AtomicUsize = AtomicUsize::new(0);
@@ -44,40 +45,64 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn run_set(mode: &str) {
-    let dir = std::env::temp_dir().join(format!("hand-loops-{mode}-{}", std::process::id()));
+/// The counters are global: one set at a time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn run_set(mode: &str, board: Option<BoardKind>) {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tag = board.map_or("plant".to_string(), |b| format!("{b:?}"));
+    let dir = std::env::temp_dir().join(format!("hand-loops-{mode}-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../configs/index-sine-preview.toml"
     ))
     .unwrap()
-    .replace("duration = 10.0", "duration = 1.0");
+    .replace("duration = 10.0", "duration = 1.0")
+        + &board.map_or(String::new(), |b| {
+            format!(
+                "\n[servo]\nboard = \"{}\"\n",
+                if b == BoardKind::Maestro {
+                    "maestro"
+                } else {
+                    "ssc32"
+                }
+            )
+        });
     let cfg = dir.join("c.toml");
     std::fs::write(&cfg, text).unwrap();
+    let emulated = board.map(|b| EmulatedBoard::start(b, &dir.join("board.tty")).unwrap());
     let args = ProcArgs {
         config: cfg,
-        prefix: Some(format!("loops-{mode}-{}", std::process::id())),
+        prefix: Some(format!("loops-{mode}-{tag}-{}", std::process::id())),
         mode: Some(mode.parse().unwrap()),
         wake: None,
         linger: 1.0,
-        port: None,
+        port: emulated.as_ref().map(|b| b.link.display().to_string()),
     };
     static STOP: AtomicBool = AtomicBool::new(false);
     let before = IN_LOOPS.load(Ordering::SeqCst);
     let iox_before = IN_ICEORYX2.load(Ordering::SeqCst);
     std::thread::scope(|s| {
-        let a = s.spawn(|| plant::run(&args, &STOP));
+        let a = s.spawn(|| {
+            if board.is_some() {
+                bridge::run(&args, &STOP)
+            } else {
+                plant::run(&args, &STOP)
+            }
+        });
         let b = s.spawn(|| controller::run(&args, &STOP));
         let c = s.spawn(|| refgen::run(&args, &STOP));
-        for (name, h) in [("plant-sim", a), ("controller", b), ("reference-gen", c)] {
+        for (name, h) in [("plant side", a), ("controller", b), ("reference-gen", c)] {
             h.join().unwrap().unwrap_or_else(|e| panic!("{name}: {e}"));
         }
     });
     let after = IN_LOOPS.load(Ordering::SeqCst);
     let iox = IN_ICEORYX2.load(Ordering::SeqCst) - iox_before;
-    // 1001 periods: 1000 states, 1001 commands and 1001 references published in the loops.
-    let published = 3002;
+    // 1001 periods: 1000 states, 1001 commands and 1001 references published in the loops,
+    // and with the bridge about 50 frames a second of wall time.
+    let frames = emulated.map_or(0, |b| b.snapshot().commands.len());
+    let published = 3002 + frames;
     println!(
         "{mode}: iceoryx2 allocated {iox} times inside the loops for {published} published samples"
     );
@@ -100,6 +125,12 @@ fn run_set(mode: &str) {
 
 #[test]
 fn the_project_code_in_the_process_loops_does_not_allocate() {
-    run_set("lockstep");
-    run_set("realtime");
+    run_set("lockstep", None);
+    run_set("realtime", None);
+}
+
+#[test]
+fn the_bridge_loop_does_not_allocate_with_either_board() {
+    run_set("realtime", Some(BoardKind::Maestro));
+    run_set("lockstep", Some(BoardKind::Ssc32));
 }

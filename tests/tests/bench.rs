@@ -66,24 +66,37 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
     assert_eq!(o.status.code(), Some(1));
 }
 
-#[test]
-fn bench_loop_reports_the_stage_table() {
-    let dir = scratch("bench-loop");
-    let json = dir.join("loop.json");
-    let o = hand(&[
+/// `hand bench loop` at 1 kHz for 1 s into `runs`, with JSON, and more arguments.
+fn bench_loop(
+    runs: &std::path::Path,
+    json: &std::path::Path,
+    more: &[&str],
+) -> std::process::Output {
+    let mut args = vec![
         "bench",
         "loop",
         "--rate",
         "1000",
         "--duration",
         "1",
-        "--prefix",
-        &format!("bl-{}", std::process::id()),
         "--out",
-        dir.join("runs").to_str().unwrap(),
+        runs.to_str().unwrap(),
         "--json",
         json.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(more);
+    hand(&args)
+}
+
+#[test]
+fn bench_loop_reports_the_stage_table() {
+    let dir = scratch("bench-loop");
+    let json = dir.join("loop.json");
+    let o = bench_loop(
+        &dir.join("runs"),
+        &json,
+        &["--prefix", &format!("bl-{}", std::process::id())],
+    );
     let out = String::from_utf8_lossy(&o.stdout);
     let err = String::from_utf8_lossy(&o.stderr);
     // A run with deadline misses is still a successful benchmark.
@@ -112,4 +125,48 @@ fn bench_loop_reports_the_stage_table() {
             .len()
             >= 6
     );
+}
+
+#[test]
+fn bench_loop_compares_wake_ups_on_the_emulated_board() {
+    let dir = scratch("bench-loop-board");
+    let json = dir.join("loop.json");
+    let runs = dir.join("runs");
+    let o = bench_loop(
+        &runs,
+        &json,
+        &[
+            "--wake",
+            "event,hybrid",
+            "--emulated-board",
+            "--prefix",
+            &format!("blb-{}", std::process::id()),
+        ],
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    assert!(out.contains("bridge serial write"), "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["plant"], "servo-bridge (emulated board)");
+    let trials = v["trials"].as_array().unwrap();
+    let wakes: Vec<&str> = trials.iter().map(|t| t["wake"].as_str().unwrap()).collect();
+    assert_eq!(wakes, ["event", "hybrid"]);
+    for (t, w) in trials.iter().zip(wakes) {
+        assert_eq!(t["plant"], "servo-bridge");
+        let serial = t["report"]["latency"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["stage"] == "bridge serial write")
+            .unwrap_or_else(|| panic!("no serial write stage: {t}"));
+        // About 50 frames in a second of run.
+        assert!(serial["count"].as_u64().unwrap() >= 20, "{serial}");
+        let trial_dir = runs.join(format!("1000hz-{w}"));
+        for f in ["servo.csv", "board.csv", "trajectory.csv"] {
+            assert!(trial_dir.join(f).exists(), "{f} in {}", trial_dir.display());
+        }
+    }
+    let o = hand(&["bench", "loop", "--wake", "sometimes"]);
+    assert_eq!(o.status.code(), Some(2), "a bad --wake is bad usage");
 }

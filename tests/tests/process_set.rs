@@ -121,11 +121,13 @@ fn lockstep_processes_equal_in_process_bit_for_bit() {
         .arg(&a))
         .status
         .success());
-        assert!(
-            run(hand(&["sim", "--prefix", &p, "--config", cfg, "--out"]).arg(&b))
-                .status
-                .success()
-        );
+        // The second run polls (hybrid wake-up has no schedule in lockstep): the wake-up
+        // strategy changes nothing in the result.
+        assert!(run(
+            hand(&["sim", "--prefix", &p, "--wake", "hybrid", "--config", cfg, "--out"]).arg(&b)
+        )
+        .status
+        .success());
         let reference = std::fs::read(inproc.join("trajectory.csv")).unwrap();
         assert_eq!(
             reference,
@@ -155,6 +157,23 @@ fn lockstep_processes_equal_in_process_bit_for_bit() {
     no_stale_resources(&p);
 }
 
+/// `hand sim` in realtime mode with a wake-up strategy.
+fn realtime_sim(prefix: &str, cfg: &Path, wake: &str, out: &Path) -> Output {
+    run(hand(&[
+        "sim",
+        "--mode",
+        "realtime",
+        "--wake",
+        wake,
+        "--prefix",
+        prefix,
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+    ])
+    .arg(out))
+}
+
 #[test]
 fn realtime_reports_losses_and_misses() {
     let _g = serial();
@@ -162,17 +181,7 @@ fn realtime_reports_losses_and_misses() {
     let p = prefix("realtime");
     let cfg = config(&dir, "thumb-sine-preview", 10.0);
     let out = dir.join("run");
-    let o = run(hand(&[
-        "sim",
-        "--mode",
-        "realtime",
-        "--prefix",
-        &p,
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-    ])
-    .arg(&out));
+    let o = realtime_sim(&p, &cfg, "event", &out);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -196,6 +205,22 @@ fn realtime_reports_losses_and_misses() {
             assert!(st[key].is_u64(), "{key} missing in {st}");
         }
     }
+    // The hybrid wake-up (sleep to the margin, then poll) runs the same chain.
+    let cfg = config(&dir, "thumb-sine-preview", 3.0);
+    let out = dir.join("hybrid");
+    let o = realtime_sim(&p, &cfg, "hybrid", &out);
+    assert!(o.status.success());
+    let s = summary(&out);
+    assert_eq!(s["streams"][0]["sent"], 3001);
+    let recorded = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(recorded.contains("wake = \"hybrid\""), "{recorded}");
+    let stages: Vec<&str> = s["latency"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|st| st["stage"].as_str().unwrap())
+        .collect();
+    assert!(stages.contains(&"end to end"), "{stages:?}");
     no_stale_resources(&p);
 }
 

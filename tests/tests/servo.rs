@@ -97,8 +97,52 @@ fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
         .iter()
         .all(|p| (900.0..=2100.0).contains(p)));
     assert!(stdout.contains("last pulses 0: 0 µs, 1: 0 µs"), "{stdout}");
+    // The servo stream records every frame the bridge wrote: channel 0's pulses, as the Maestro
+    // carries them (quarter microseconds), are exactly what the board decoded, in order.
+    let servo = std::fs::read_to_string(rt.join("servo.csv")).unwrap();
+    let mut lines = servo.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        head,
+        [
+            "seq",
+            "published_ns",
+            "recorded_ns",
+            "frame",
+            "k",
+            "output",
+            "write_started_ns",
+            "write_done_ns",
+            "serial_failures",
+            "ch0_us",
+            "ch1_us"
+        ]
+    );
+    let frames: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let wire: Vec<f64> = frames
+        .iter()
+        .filter(|f| f[7] != "0")
+        .map(|f| (f[9].parse::<f64>().unwrap() * 4.0).round() / 4.0)
+        .collect();
+    assert_eq!(wire, ch0, "servo.csv and the board agree frame by frame");
+    assert_eq!(
+        frames.last().unwrap()[5],
+        "safe",
+        "the last frame is the safe one"
+    );
+    for f in &frames {
+        assert!(f[7].parse::<u64>().unwrap() >= f[6].parse::<u64>().unwrap());
+    }
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(rt.join("summary.json")).unwrap()).unwrap();
+    let serial = s["latency"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|st| st["stage"] == "bridge serial write")
+        .expect("the serial write stage is reported");
+    assert_eq!(serial["count"], wire.len() as u64);
+    assert_eq!(s["streams"][3]["sent"], frames.len() as u64);
     assert_eq!(
         s["streams"][0]["sent"], 10_001,
         "reference-gen published every period"

@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use clap::Args;
 use serde::Serialize;
-use shared::config::{self, Config, Mode};
+use shared::config::{self, Config, Mode, Wake};
 
 use super::machine::{self, Machine};
 use crate::failure::Failure;
@@ -31,6 +31,14 @@ pub struct LoopArgs {
     /// seconds, doubling from `--rate`, then bisecting).
     #[arg(long)]
     pub find_max_rate: bool,
+    /// Wake-up strategies to compare, comma separated: event, spin, hybrid (default: the
+    /// configuration's `ipc.wake`). Each runs in turn, the same way.
+    #[arg(long, value_delimiter = ',')]
+    pub wake: Vec<Wake>,
+    /// The servo bridge on a built-in emulated board (pseudo-terminal) in plant-sim's place:
+    /// adds the bridge's serial write to the table.
+    #[arg(long)]
+    pub emulated_board: bool,
     /// Service prefix.
     #[arg(long, default_value = "hand-bench")]
     pub prefix: String,
@@ -45,6 +53,9 @@ pub struct LoopArgs {
 #[derive(Debug, Serialize)]
 pub struct Trial {
     pub rate_hz: f64,
+    pub wake: String,
+    /// plant-sim, or servo-bridge (emulated board).
+    pub plant: String,
     pub passed: bool,
     pub deadline_misses: u64,
     pub lost: u64,
@@ -54,12 +65,20 @@ pub struct Trial {
 #[derive(Debug, Serialize)]
 pub struct LoopReport {
     pub machine: Machine,
+    /// What stood in the plant's place.
+    pub plant: String,
     pub trials: Vec<Trial>,
-    /// Highest passing rate found (with `--find-max-rate`).
+    /// Highest passing rate found per wake-up strategy (with `--find-max-rate`).
+    pub max_rates: Vec<MaxRate>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct MaxRate {
+    pub wake: String,
     pub max_rate_hz: Option<f64>,
 }
 
-fn configure(base: &Config, args: &LoopArgs, rate: f64) -> Result<Config> {
+fn configure(base: &Config, args: &LoopArgs, rate: f64, wake: Wake) -> Result<Config> {
     let mut cfg = base.clone();
     if !(rate.is_finite() && rate > 0.0) {
         return Err(anyhow!("--rate must be positive, got {rate}"));
@@ -69,8 +88,10 @@ fn configure(base: &Config, args: &LoopArgs, rate: f64) -> Result<Config> {
     cfg.duration = steps / rate;
     cfg.mode = Mode::Realtime;
     cfg.prefix = args.prefix.clone();
-    cfg.name = format!("{}-{}hz", cfg.name, rate.round());
+    cfg.wake = wake;
+    cfg.name = format!("{}-{}hz-{}", cfg.name, rate.round(), wake.name());
     let src = &mut cfg.source;
+    src.ipc.wake = Some(wake);
     src.run.period = Some(cfg.period);
     src.run.duration = Some(cfg.duration);
     src.ipc.mode = Some(Mode::Realtime);
@@ -88,10 +109,32 @@ fn trial(
     args: &LoopArgs,
     dir: &std::path::Path,
     rate: f64,
+    wake: Wake,
 ) -> Result<Trial, Failure> {
-    let cfg = configure(base, args, rate).map_err(crate::failure::usage)?;
-    println!("== {rate} Hz for {} s", cfg.duration);
-    let report = sim_cmd::processes(&cfg, &dir.join(format!("{}hz", rate.round())))?;
+    let cfg = configure(base, args, rate, wake).map_err(crate::failure::usage)?;
+    let plant = if args.emulated_board {
+        "servo-bridge"
+    } else {
+        "plant-sim"
+    };
+    println!(
+        "== {rate} Hz for {} s, {} wake-up, {plant}",
+        cfg.duration,
+        wake.name()
+    );
+    let out = dir.join(format!("{}hz-{}", rate.round(), wake.name()));
+    let report = if args.emulated_board {
+        std::fs::create_dir_all(&out)
+            .with_context(|| format!("creating {}", out.display()))
+            .map_err(crate::failure::runtime)?;
+        let board = crate::run_cmd::start_emulated(&cfg, &out)?;
+        let port = board.link.display().to_string();
+        let r = sim_cmd::processes_with(&cfg, &out, plant, &["--port".to_string(), port]);
+        crate::run_cmd::finish_emulated(&board, &cfg, &out)?;
+        r?
+    } else {
+        sim_cmd::processes(&cfg, &out)?
+    };
     let misses: u64 = report.streams.iter().map(|s| s.deadline_misses).sum();
     let lost: u64 = report
         .streams
@@ -100,6 +143,8 @@ fn trial(
         .sum();
     Ok(Trial {
         rate_hz: rate,
+        wake: wake.name().to_string(),
+        plant: plant.to_string(),
         passed: misses == 0 && lost == 0 && report.missing_periods == 0,
         deadline_misses: misses,
         lost,
@@ -117,16 +162,94 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     });
     let machine = machine::describe();
     println!("{}", machine.line());
+    let wakes = if args.wake.is_empty() {
+        vec![base.wake]
+    } else {
+        args.wake.clone()
+    };
     let mut trials = Vec::new();
+    let mut max_rates = Vec::new();
+    for wake in wakes {
+        if sim_cmd::interrupted() {
+            break;
+        }
+        let found = search(&base, args, &dir, wake, &mut trials)?;
+        if args.find_max_rate {
+            max_rates.push(MaxRate {
+                wake: wake.name().to_string(),
+                max_rate_hz: found,
+            });
+        }
+    }
+    println!("rate [Hz]  wake-up  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
+    for t in &trials {
+        let stage = |name: &str| {
+            t.report
+                .latency
+                .iter()
+                .find(|s| s.stage == name)
+                .map_or((f64::NAN, f64::NAN, f64::NAN), |s| {
+                    (s.p50_us, s.p99_us, s.max_us)
+                })
+        };
+        let (p50, p99, max) = stage("end to end");
+        let serial = if args.emulated_board {
+            let (s50, _, smax) = stage("bridge serial write");
+            format!("{s50:.1} / {smax:.1}")
+        } else {
+            "—".to_string()
+        };
+        println!(
+            "{:>9}  {:>7}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
+            t.rate_hz,
+            t.wake,
+            t.passed,
+            t.deadline_misses,
+            t.lost,
+            format!("{p50:.1} / {p99:.1} / {max:.1}")
+        );
+    }
+    for m in &max_rates {
+        match m.max_rate_hz {
+            Some(r) => println!(
+                "{} wake-up: highest rate with no deadline miss and no loss: {r} Hz",
+                m.wake
+            ),
+            None => println!(
+                "{} wake-up: no rate from {} Hz up passed",
+                m.wake, args.rate
+            ),
+        }
+    }
+    Ok(LoopReport {
+        machine,
+        plant: if args.emulated_board {
+            "servo-bridge (emulated board)".into()
+        } else {
+            "plant-sim".into()
+        },
+        trials,
+        max_rates,
+    })
+}
+
+/// One run at `--rate`, or (`--find-max-rate`) the search; the highest passing rate.
+fn search(
+    base: &Config,
+    args: &LoopArgs,
+    dir: &std::path::Path,
+    wake: Wake,
+    trials: &mut Vec<Trial>,
+) -> Result<Option<f64>, Failure> {
     let mut max_rate = None;
     if !args.find_max_rate {
-        trials.push(trial(&base, args, &dir, args.rate)?);
+        trials.push(trial(base, args, dir, args.rate, wake)?);
     } else {
         let mut lo: Option<f64> = None;
         let mut hi: Option<f64> = None;
         let mut rate = args.rate;
         while hi.is_none() && rate <= 100_000.0 && !sim_cmd::interrupted() {
-            let t = trial(&base, args, &dir, rate)?;
+            let t = trial(base, args, dir, rate, wake)?;
             if t.passed {
                 lo = Some(rate);
                 rate *= 2.0;
@@ -144,7 +267,7 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
                 if mid <= l || mid >= h {
                     break;
                 }
-                let t = trial(&base, args, &dir, mid)?;
+                let t = trial(base, args, dir, mid, wake)?;
                 if t.passed {
                     l = mid;
                 } else {
@@ -156,26 +279,5 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
         }
         max_rate = lo;
     }
-    println!("rate [Hz]  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]");
-    for t in &trials {
-        let e2e = t.report.latency.iter().find(|s| s.stage == "end to end");
-        let (p50, p99, max) = e2e.map_or((f64::NAN, f64::NAN, f64::NAN), |s| {
-            (s.p50_us, s.p99_us, s.max_us)
-        });
-        println!(
-            "{:>9}  {:>6}  {:>15}  {:>4}  {p50:.1} / {p99:.1} / {max:.1}",
-            t.rate_hz, t.passed, t.deadline_misses, t.lost
-        );
-    }
-    if args.find_max_rate {
-        match max_rate {
-            Some(r) => println!("highest rate with no deadline miss and no loss: {r} Hz"),
-            None => println!("no rate from {} Hz up passed", args.rate),
-        }
-    }
-    Ok(LoopReport {
-        machine,
-        trials,
-        max_rate_hz: max_rate,
-    })
+    Ok(max_rate)
 }

@@ -210,7 +210,12 @@ pub fn run(args: &IpcArgs) -> Result<IpcReport> {
     let wakes: Vec<Wake> = args
         .wake
         .split(',')
-        .map(|s| s.trim().parse::<Wake>().map_err(|e| anyhow!(e)))
+        .map(|s| match s.trim().parse::<Wake>() {
+            Ok(Wake::Hybrid) => Err(anyhow!(
+                "--wake hybrid needs a periodic schedule (hand bench loop); a ping-pong has none: use event or spin"
+            )),
+            r => r.map_err(|e| anyhow!(e)),
+        })
         .collect::<Result<_>>()?;
     if !matches!(args.payload.as_str(), "command" | "reference") {
         return Err(anyhow!(

@@ -146,7 +146,7 @@ impl<P: Payload> Endpoint for Iox<P> {
             }
             match self.wake {
                 Wake::Event => self.inp.wait(Duration::from_millis(100))?,
-                Wake::Spin => std::thread::yield_now(),
+                Wake::Spin | Wake::Hybrid => std::thread::yield_now(),
             }
             if start.elapsed() > TIMEOUT {
                 return Ok(None);
@@ -172,7 +172,7 @@ impl Socket {
     pub fn unix(own: &PathBuf, peer: Option<&PathBuf>, size: usize, wake: Wake) -> Result<Self> {
         let _ = std::fs::remove_file(own);
         let s = UnixDatagram::bind(own).with_context(|| format!("binding {}", own.display()))?;
-        let spin = wake == Wake::Spin;
+        let spin = wake != Wake::Event;
         s.set_nonblocking(spin)?;
         s.set_read_timeout(Some(TIMEOUT))?;
         Ok(Socket {
@@ -187,7 +187,7 @@ impl Socket {
         if let Some(p) = peer {
             s.connect(p).with_context(|| format!("connecting to {p}"))?;
         }
-        let spin = wake == Wake::Spin;
+        let spin = wake != Wake::Event;
         s.set_nonblocking(spin)?;
         s.set_read_timeout(Some(TIMEOUT))?;
         Ok(Socket {

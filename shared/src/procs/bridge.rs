@@ -10,13 +10,14 @@ use std::sync::atomic::AtomicBool;
 use crate::clock::monotonic_ns;
 use crate::config::{Config, Silence};
 use crate::ipc;
-use crate::msg::source;
+use crate::msg::{output, source, ServoSample, MAX_CHANNELS};
 use crate::plant::Plant;
 use crate::servo::board::Board;
 use crate::servo::mapping::RateLimiter;
 
 use super::plant_side::PlantSide;
-use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
+use super::wake::Waker;
+use super::{linger, setup, stopped, LoopGuard, ProcArgs, ProcError};
 
 /// What the outputs are doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,7 +32,7 @@ struct Line {
     path: String,
     channels: Vec<crate::servo::mapping::ChannelMap>,
     /// The error bits last reported (reported again only when they change).
-    errors: Vec<&'static str>,
+    errors: crate::servo::protocol::MaestroErrors,
     /// Speed/acceleration to be sent again (after a reconnection).
     needs_config: bool,
     kind: crate::servo::emulator::BoardKind,
@@ -51,11 +52,7 @@ impl Line {
                     if errs.is_empty() {
                         eprintln!("servo-bridge: {}: board errors cleared", self.path);
                     } else {
-                        eprintln!(
-                            "servo-bridge: {}: board reports errors: {}",
-                            self.path,
-                            errs.join(", ")
-                        );
+                        eprintln!("servo-bridge: {}: board reports errors: {errs}", self.path);
                     }
                     self.errors = errs;
                 }
@@ -63,7 +60,8 @@ impl Line {
         }
     }
 
-    fn write(&mut self, pulses: &[(u8, f64)], frame_ms: u32, now: u64) {
+    /// Write one frame; the CLOCK_MONOTONIC ns around the write when it reached the port.
+    fn write(&mut self, pulses: &[(u8, f64)], frame_ms: u32, now: u64) -> Option<(u64, u64)> {
         if self.board.is_none() && now >= self.retry_at {
             match Board::open(self.kind, &self.path, self.baud) {
                 Ok(b) => {
@@ -79,15 +77,20 @@ impl Line {
                 }
             }
         }
-        if let Some(b) = self.board.as_mut() {
-            let r = b.write_frame(pulses, frame_ms).and_then(|()| {
-                if self.needs_config {
-                    self.needs_config = false;
-                    b.configure(&self.channels)?;
-                }
-                Ok(())
-            });
-            if let Err(e) = r {
+        let b = self.board.as_mut()?;
+        let started = monotonic_ns();
+        let r = b.write_frame(pulses, frame_ms);
+        let done = monotonic_ns();
+        let r = r.and_then(|()| {
+            if self.needs_config {
+                self.needs_config = false;
+                b.configure(&self.channels)?;
+            }
+            Ok(())
+        });
+        match r {
+            Ok(()) => Some((started, done)),
+            Err(e) => {
                 self.failures += 1;
                 // Reported once per outage, not once per frame.
                 eprintln!(
@@ -96,25 +99,62 @@ impl Line {
                 );
                 self.board = None;
                 self.retry_at = now + self.backoff_ns;
+                None
             }
         }
     }
 }
 
-fn safe_pulses(cfg: &Config, last: &[Option<f64>], out: Output) -> Vec<(u8, f64)> {
-    cfg.servo
-        .channels
-        .iter()
-        .zip(last)
-        .map(|(c, l)| {
-            let p = match (out, cfg.servo.on_silence) {
-                (Output::Silent, Silence::Release) => 0.0,
-                (Output::Silent, Silence::Park) => c.neutral,
-                _ => l.unwrap_or(c.neutral),
+/// The safe pulses of `out` (hold: the last safe ones; silent: parked or released), appended
+/// to `pulses` (no allocation within its capacity).
+fn safe_pulses(cfg: &Config, last: &[Option<f64>], out: Output, pulses: &mut Vec<(u8, f64)>) {
+    pulses.extend(cfg.servo.channels.iter().zip(last).map(|(c, l)| {
+        let p = match (out, cfg.servo.on_silence) {
+            (Output::Silent, Silence::Release) => 0.0,
+            (Output::Silent, Silence::Park) => c.neutral,
+            _ => l.unwrap_or(c.neutral),
+        };
+        (c.channel, p)
+    }));
+}
+
+/// The frames the bridge wrote, on the `servo` stream.
+struct FrameLog {
+    outlet: ipc::Outlet<ServoSample>,
+    frame: u64,
+}
+
+impl FrameLog {
+    fn publish(
+        &mut self,
+        k: u64,
+        out: Output,
+        pulses: &[(u8, f64)],
+        written: Option<(u64, u64)>,
+        failures: u64,
+    ) -> Result<(), ipc::IpcError> {
+        let frame = self.frame;
+        self.frame += 1;
+        let (started, done) = written.unwrap_or((0, 0));
+        self.outlet.publish(|s| {
+            s.frame = frame;
+            s.k = k;
+            s.channels = pulses.len().min(MAX_CHANNELS) as u32;
+            s.output = match out {
+                Output::Track => output::TRACK,
+                Output::Hold => output::HOLD,
+                Output::Silent => output::SAFE,
             };
-            (c.channel, p)
-        })
-        .collect()
+            for (i, (ch, p)) in pulses.iter().take(MAX_CHANNELS).enumerate() {
+                s.channel[i] = *ch as u32;
+                s.pulse_us[i] = *p;
+            }
+            s.write_started_ns = started;
+            s.write_done_ns = done;
+            s.serial_failures = failures;
+        })?;
+        Ok(())
+    }
 }
 
 /// Run the bridge on `port` (the configuration's `servo.port` when `None`).
@@ -139,19 +179,27 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
             ),
         })
     })?;
-    match board.errors() {
-        Ok(Some(errs)) if errs.is_empty() => {
-            eprintln!("servo-bridge: {path}: board reports no errors")
+    let start_errors = match board.errors() {
+        Ok(Some(errs)) => {
+            if errs.is_empty() {
+                eprintln!("servo-bridge: {path}: board reports no errors");
+            } else {
+                eprintln!("servo-bridge: {path}: board reports errors: {errs}");
+            }
+            errs
         }
-        Ok(Some(errs)) => eprintln!(
-            "servo-bridge: {path}: board reports errors: {}",
-            errs.join(", ")
-        ),
-        Ok(None) => {}
-        Err(e) => eprintln!("servo-bridge: {path}: Get Errors failed: {e}"),
-    }
+        Ok(None) => Default::default(),
+        Err(e) => {
+            eprintln!("servo-bridge: {path}: Get Errors failed: {e}");
+            Default::default()
+        }
+    };
     let (node, cleaned) = ipc::node("servo-bridge")?;
     let mut side = PlantSide::open(&node, &bus, &cfg, source::ESTIMATED, stop)?;
+    let mut frames = FrameLog {
+        outlet: ipc::Outlet::open(&node, &bus, ipc::Stream::Servo)?,
+        frame: 0,
+    };
     eprintln!(
         "servo-bridge: {:?} board on {path}, {} channels at {} Hz, {} mode; reclaimed {cleaned} dead node(s)",
         cfg.servo.board,
@@ -162,7 +210,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     let mut line = Line {
         path: path.clone(),
         channels: cfg.servo.channels.clone(),
-        errors: Vec::new(),
+        errors: start_errors,
         needs_config: false,
         kind: cfg.servo.board,
         baud: cfg.servo.baud,
@@ -191,24 +239,32 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     let mut output = Output::Track;
     let mut bad_values = 0u64;
     let mut done = false;
+    // Period of the twin's state.
+    let mut twin_k = 0u64;
     let mut pulses: Vec<(u8, f64)> = Vec::with_capacity(cfg.servo.channels.len());
     let mut next_error_check = monotonic_ns() + 1_000_000_000;
+    let period_ns = (cfg.period * 1e9).round() as u64;
+    let mut waker = Waker::new(&cfg);
     let guard = LoopGuard::enter();
     while !stopped(stop) && !done {
-        wait_next(&side.commands, cfg.wake)?;
+        waker.wait(&side.commands)?;
         if let Some(sample) = side.commands.newest()? {
             let received = monotonic_ns();
             let cmd = *sample.payload();
             let seq = sample.user_header().seq;
             drop(sample);
             last_cmd_ns = received;
+            if cfg.mode == crate::config::Mode::Realtime {
+                waker.expect(cmd.origin_ns + period_ns);
+            }
             if cmd.k >= last_k {
                 done = true;
             } else if cmd.tau[..n].iter().all(|t| t.is_finite()) {
                 if twin.step(&cmd.tau, cfg.period).is_err() {
                     bad_values += 1;
                 } else {
-                    side.publish(&twin, cmd.k + 1, Some((seq, &cmd, received)))?;
+                    twin_k = cmd.k + 1;
+                    side.publish(&twin, twin_k, Some((seq, &cmd, received)))?;
                 }
             } else {
                 bad_values += 1;
@@ -258,9 +314,10 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
                 }
             }
         } else {
-            pulses.extend(safe_pulses(&cfg, &last_safe, output));
+            safe_pulses(&cfg, &last_safe, output, &mut pulses);
         }
-        line.write(&pulses, frame_ms, now);
+        let written = line.write(&pulses, frame_ms, now);
+        frames.publish(twin_k, output, &pulses, written, line.failures)?;
         // Get Errors once a second (Maestro).
         if now >= next_error_check {
             next_error_check = now + 1_000_000_000;
@@ -269,8 +326,10 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     }
     drop(guard);
     // Every way out ends in the safe state on the wire.
-    let safe = safe_pulses(&cfg, &last_safe, Output::Silent);
-    line.write(&safe, frame_ms, monotonic_ns());
+    pulses.clear();
+    safe_pulses(&cfg, &last_safe, Output::Silent, &mut pulses);
+    let written = line.write(&pulses, frame_ms, monotonic_ns());
+    frames.publish(twin_k, Output::Silent, &pulses, written, line.failures)?;
     eprintln!(
         "servo-bridge: stopped with outputs {}: {} states sent, {} commands received, {} lost, {} bad commands, {} serial failures",
         match cfg.servo.on_silence {
@@ -305,23 +364,29 @@ mod tests {
         crate::config::parse(&text, std::path::Path::new("t.toml"), "t").unwrap()
     }
 
+    fn safe(cfg: &Config, last: &[Option<f64>], out: Output) -> Vec<(u8, f64)> {
+        let mut v = Vec::new();
+        safe_pulses(cfg, last, out, &mut v);
+        v
+    }
+
     #[test]
     fn safe_outputs_hold_park_and_release() {
         let last = [Some(1700.0), None];
         let release = cfg("release");
         assert_eq!(
-            safe_pulses(&release, &last, Output::Hold),
+            safe(&release, &last, Output::Hold),
             vec![(0, 1700.0), (1, 1520.0)],
             "hold the last safe pulse, neutral if none"
         );
         assert_eq!(
-            safe_pulses(&release, &last, Output::Silent),
+            safe(&release, &last, Output::Silent),
             vec![(0, 0.0), (1, 0.0)],
             "release: pulse 0"
         );
         let park = cfg("park");
         assert_eq!(
-            safe_pulses(&park, &last, Output::Silent),
+            safe(&park, &last, Output::Silent),
             vec![(0, 1520.0), (1, 1520.0)],
             "park: neutral"
         );

@@ -9,9 +9,8 @@ use crate::model::MAX_JOINTS;
 use crate::msg::{flags, CommandSample, ReferenceSample, StateSample};
 use crate::sdre::{AnyTracker, StepInput};
 
-use super::{
-    linger, setup, stopped, wait_for_publishers, wait_next, LoopGuard, ProcArgs, ProcError,
-};
+use super::wake::Waker;
+use super::{linger, setup, stopped, wait_for_publishers, LoopGuard, ProcArgs, ProcError};
 
 /// The newest state the controller knows.
 #[derive(Clone, Copy)]
@@ -74,12 +73,13 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let mut last_tau = [0.0; MAX_JOINTS];
     let mut misses = 0u64;
     let mut failures = 0u64;
+    let mut waker = Waker::new(&cfg);
     let guard = LoopGuard::enter();
     loop {
         if stopped(stop) {
             return Ok(());
         }
-        wait_next(&references, cfg.wake)?;
+        waker.wait(&references)?;
         let Some(sample) = references.newest()? else {
             if stopped(stop) {
                 return Ok(());
@@ -102,7 +102,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
                 if stopped(stop) {
                     return Ok(());
                 }
-                wait_next(&states, cfg.wake)?;
+                waker.wait(&states)?;
                 refresh(&mut states, &mut known)?;
             }
         }
@@ -141,6 +141,10 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             fl |= flags::LATE;
         }
         let (k, t, last_k) = (r.k, r.t, r.last_k);
+        if r.scheduled_ns != 0 {
+            // Realtime: the next reference is due one period after this one's deadline.
+            waker.expect(r.scheduled_ns + period_ns);
+        }
         let (rlost, slost) = (references.lost, states.lost);
         commands.publish(|c| {
             c.k = k;

@@ -12,6 +12,7 @@ pub mod controller;
 pub mod plant;
 pub mod plant_side;
 pub mod refgen;
+pub mod wake;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -136,7 +137,7 @@ pub(crate) fn wait_for_publishers(
 }
 
 /// Poll interval of blocking waits, so a stop request is seen quickly.
-pub const WAIT_SLICE: Duration = Duration::from_millis(10);
+pub use wake::WAIT_SLICE;
 
 pub(crate) fn stopped(stop: &AtomicBool) -> bool {
     stop.load(Ordering::Relaxed)
@@ -148,22 +149,5 @@ pub(crate) fn linger(stop: &AtomicBool, linger: f64) {
     let start = Instant::now();
     while !stopped(stop) && start.elapsed().as_secs_f64() < linger {
         std::thread::sleep(WAIT_SLICE);
-    }
-}
-
-/// Wait for the next sample of a stream: block on its event, or spin.
-pub(crate) fn wait_next<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
-    inlet: &crate::ipc::Inlet<T>,
-    wake: Wake,
-) -> Result<(), IpcError> {
-    match wake {
-        Wake::Event => inlet.wait(WAIT_SLICE),
-        Wake::Spin => {
-            // Poll again at once, but let another runnable process have the core first: a
-            // machine with fewer cores than spinning processes would otherwise stall the chain.
-            std::hint::spin_loop();
-            std::thread::yield_now();
-            Ok(())
-        }
     }
 }

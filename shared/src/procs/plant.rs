@@ -8,7 +8,8 @@ use crate::msg::source;
 use crate::plant::Plant;
 
 use super::plant_side::PlantSide;
-use super::{linger, setup, stopped, wait_next, LoopGuard, ProcArgs, ProcError};
+use super::wake::Waker;
+use super::{linger, setup, stopped, LoopGuard, ProcArgs, ProcError};
 
 /// Run plant-sim until the last period has been simulated (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
@@ -32,12 +33,14 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     );
     side.publish(&plant, 0, None)?;
     let mut next = 0u64; // the command period we expect
+    let period_ns = (cfg.period * 1e9).round() as u64;
+    let mut waker = Waker::new(&cfg);
     let guard = LoopGuard::enter();
     while next <= last {
         if stopped(stop) {
             return Ok(());
         }
-        wait_next(&side.commands, cfg.wake)?;
+        waker.wait(&side.commands)?;
         let Some(sample) = side.commands.newest()? else {
             if stopped(stop) {
                 return Ok(());
@@ -63,6 +66,11 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             .step(&cmd.tau, cfg.period)
             .map_err(|e| ProcError::Runtime(format!("plant-sim: {e}")))?;
         next = cmd.k + 1;
+        if cfg.mode == crate::config::Mode::Realtime {
+            // The next command answers the next reference, published one period after this
+            // command's.
+            waker.expect(cmd.origin_ns + period_ns);
+        }
         side.publish(&plant, next, Some((stamp.seq, &cmd, received_ns)))?;
     }
     drop(guard);

@@ -3,15 +3,14 @@
 
 use std::sync::atomic::AtomicBool;
 
-use crate::clock::{monotonic_ns, sleep_until};
+use crate::clock::monotonic_ns;
 use crate::config::Mode;
 use crate::ipc::{self, Inlet, Outlet, Probe, Stream};
 use crate::msg::{CommandSample, ReferenceSample, StateSample};
 use crate::sim::time_of;
 
-use super::{
-    linger, setup, stopped, wait_for_publishers, wait_next, LoopGuard, ProcArgs, ProcError,
-};
+use super::wake::{pace_until, Waker};
+use super::{linger, setup, stopped, wait_for_publishers, LoopGuard, ProcArgs, ProcError};
 
 /// Run reference-gen until the last period is published (then linger) or `stop` is set.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
@@ -54,13 +53,15 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     // Wait for the initial state: the chain is connected and the plant has started.
     let mut newest_state = 0u64;
     let mut have_state = false;
+    // In lockstep nothing is scheduled: a hybrid wait polls.
+    let mut waker = Waker::new(&cfg);
     let mut await_state =
         |states: &mut Inlet<StateSample>, k: u64, have: &mut bool| -> Result<bool, ProcError> {
             while !*have || newest_state < k {
                 if stopped(stop) {
                     return Ok(false);
                 }
-                wait_next(states, cfg.wake)?;
+                waker.wait(states)?;
                 if let Some(s) = states.newest()? {
                     newest_state = s.payload().k;
                     *have = true;
@@ -93,7 +94,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             }
             Mode::Realtime => {
                 let deadline = start_ns + k * period_ns;
-                sleep_until(deadline);
+                pace_until(deadline, cfg.wake, cfg.spin_margin_ns);
                 // Woken after the next deadline: this period was missed.
                 if monotonic_ns() > deadline + period_ns {
                     misses += 1;

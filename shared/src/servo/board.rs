@@ -5,7 +5,7 @@ use std::io::{Read, Write};
 use std::time::Duration;
 
 use super::emulator::BoardKind;
-use super::protocol::{maestro_errors, maestro_set_target, ssc32_group, MAESTRO_GET_ERRORS};
+use super::protocol::{maestro_set_target, ssc32_group_into, MaestroErrors, MAESTRO_GET_ERRORS};
 
 /// An open board.
 pub struct Board {
@@ -22,7 +22,8 @@ impl Board {
         Ok(Board {
             kind,
             port,
-            buf: Vec::with_capacity(64),
+            // Room for a frame of every channel: frames never allocate.
+            buf: Vec::with_capacity(16 * crate::msg::MAX_CHANNELS + 16),
         })
     }
 
@@ -38,12 +39,11 @@ impl Board {
                 self.port.write_all(&self.buf)?;
             }
             BoardKind::Ssc32 => {
-                let moves: Vec<(u8, u16)> = pulses
+                let moves = pulses
                     .iter()
-                    .map(|(ch, us)| (*ch, us.round().clamp(0.0, 4095.0) as u16))
-                    .collect();
-                self.port
-                    .write_all(ssc32_group(&moves, Some(frame_ms)).as_bytes())?;
+                    .map(|(ch, us)| (*ch, us.round().clamp(0.0, 4095.0) as u16));
+                ssc32_group_into(&mut self.buf, moves, Some(frame_ms));
+                self.port.write_all(&self.buf)?;
             }
         }
         self.port.flush()
@@ -73,14 +73,14 @@ impl Board {
     }
 
     /// Maestro Get Errors: `Ok(None)` for boards without it or without an answer.
-    pub fn errors(&mut self) -> std::io::Result<Option<Vec<&'static str>>> {
+    pub fn errors(&mut self) -> std::io::Result<Option<MaestroErrors>> {
         if self.kind != BoardKind::Maestro {
             return Ok(None);
         }
         self.port.write_all(&MAESTRO_GET_ERRORS)?;
         let mut ans = [0u8; 2];
         match self.port.read_exact(&mut ans) {
-            Ok(()) => Ok(Some(maestro_errors(ans))),
+            Ok(()) => Ok(Some(MaestroErrors(u16::from_le_bytes(ans)))),
             Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Ok(None),
             Err(e) => Err(e),
         }

@@ -60,27 +60,75 @@ pub const MAESTRO_ERRORS: [&str; 9] = [
 
 /// Decode the two-byte Get Errors answer into the names of the bits set.
 pub fn maestro_errors(answer: [u8; 2]) -> Vec<&'static str> {
-    let bits = u16::from_le_bytes(answer);
-    MAESTRO_ERRORS
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| bits & (1 << i) != 0)
-        .map(|(_, n)| *n)
-        .collect()
+    MaestroErrors(u16::from_le_bytes(answer)).names().collect()
+}
+
+/// The Maestro's error bits (the Get Errors answer, little-endian); displays as the names of
+/// the bits set, comma separated, without allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MaestroErrors(pub u16);
+
+impl MaestroErrors {
+    pub fn names(self) -> impl Iterator<Item = &'static str> {
+        MAESTRO_ERRORS
+            .iter()
+            .enumerate()
+            .filter(move |(i, _)| self.0 & (1 << i) != 0)
+            .map(|(_, n)| *n)
+    }
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+}
+
+impl std::fmt::Display for MaestroErrors {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_empty() {
+            return f.write_str("none");
+        }
+        for (i, n) in self.names().enumerate() {
+            if i > 0 {
+                f.write_str(", ")?;
+            }
+            f.write_str(n)?;
+        }
+        // Bits the user's guide does not name.
+        let unnamed = self.0 >> MAESTRO_ERRORS.len();
+        if unnamed != 0 {
+            write!(
+                f,
+                "{}unknown bits {:#x}",
+                if self.0 & 0x1FF != 0 { ", " } else { "" },
+                unnamed << MAESTRO_ERRORS.len()
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// SSC-32 group move: every `(channel, µs)` moves together in `time_ms` (none: as fast as
 /// possible). Pulses are whole microseconds.
 pub fn ssc32_group(moves: &[(u8, u16)], time_ms: Option<u32>) -> String {
-    let mut s = String::with_capacity(12 * moves.len() + 8);
+    let mut buf = Vec::with_capacity(12 * moves.len() + 8);
+    ssc32_group_into(&mut buf, moves.iter().copied(), time_ms);
+    String::from_utf8_lossy(&buf).into_owned()
+}
+
+/// [`ssc32_group`] appended to `buf` (no allocation while `buf` has room: the bridge's frames).
+pub fn ssc32_group_into(
+    buf: &mut Vec<u8>,
+    moves: impl Iterator<Item = (u8, u16)>,
+    time_ms: Option<u32>,
+) {
+    use std::io::Write;
+    // Writing into a Vec cannot fail.
     for (ch, us) in moves {
-        s += &format!("#{ch}P{us}");
+        let _ = write!(buf, "#{ch}P{us}");
     }
     if let Some(t) = time_ms {
-        s += &format!("T{t}");
+        let _ = write!(buf, "T{t}");
     }
-    s.push('\r');
-    s
+    buf.push(b'\r');
 }
 
 /// A command decoded from the wire (what an emulated board sees).
@@ -258,6 +306,12 @@ mod tests {
             vec!["serial signal error", "serial timeout"]
         );
         assert_eq!(maestro_errors([0, 1]), vec!["script program counter error"]);
+        assert_eq!(MaestroErrors(0).to_string(), "none");
+        assert_eq!(
+            MaestroErrors(0b0010_0001).to_string(),
+            "serial signal error, serial timeout"
+        );
+        assert_eq!(MaestroErrors(0x0400).to_string(), "unknown bits 0x400");
     }
 
     #[test]

@@ -1,0 +1,134 @@
+//! How a periodic loop waits (DESIGN.md §3): for its next sample, by blocking on the stream's
+//! event, by polling, or (hybrid) by sleeping to an absolute deadline `ipc.spin_margin` before
+//! the sample is due and polling from there; and, for reference-gen, for its next deadline.
+
+use std::time::Duration;
+
+use crate::clock::{monotonic_ns, sleep_until};
+use crate::config::{Config, Wake};
+use crate::ipc::{Inlet, IpcError};
+
+/// Longest a wait blocks before the loop looks at its stop flag again.
+pub const WAIT_SLICE: Duration = Duration::from_millis(10);
+
+/// One poll of a spinning wait: let another runnable process have the core first, since a
+/// machine with fewer cores than spinning processes would otherwise stall the chain.
+#[inline]
+fn pause() {
+    std::hint::spin_loop();
+    std::thread::yield_now();
+}
+
+/// The wait of one loop for its next sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Waker {
+    wake: Wake,
+    margin_ns: u64,
+    /// When the next sample is due (CLOCK_MONOTONIC ns; 0: not known, poll at once).
+    due_ns: u64,
+}
+
+impl Waker {
+    pub fn new(cfg: &Config) -> Self {
+        Waker {
+            wake: cfg.wake,
+            margin_ns: cfg.spin_margin_ns,
+            due_ns: 0,
+        }
+    }
+
+    /// The next sample is due at `due_ns` (hybrid: sleep until `spin_margin` before it).
+    #[inline]
+    pub fn expect(&mut self, due_ns: u64) {
+        self.due_ns = due_ns;
+    }
+
+    /// When a hybrid wait would stop sleeping, if it would sleep at all.
+    pub fn sleeps_until(&self) -> Option<u64> {
+        (self.wake == Wake::Hybrid && self.due_ns != 0)
+            .then(|| self.due_ns.saturating_sub(self.margin_ns))
+    }
+
+    /// Wait for the next sample of `inlet` (or a slice of time): the caller then looks.
+    pub fn wait<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
+        &mut self,
+        inlet: &Inlet<T>,
+    ) -> Result<(), IpcError> {
+        match self.wake {
+            Wake::Event => inlet.wait(WAIT_SLICE),
+            Wake::Spin => {
+                pause();
+                Ok(())
+            }
+            Wake::Hybrid => {
+                if let Some(wake_at) = self.sleeps_until() {
+                    let now = monotonic_ns();
+                    let slice_end = now + WAIT_SLICE.as_nanos() as u64;
+                    if now < wake_at {
+                        sleep_until(wake_at.min(slice_end));
+                    }
+                    if wake_at <= slice_end {
+                        // Slept to the margin: poll from here until the sample arrives.
+                        self.due_ns = 0;
+                    }
+                    return Ok(());
+                }
+                pause();
+                Ok(())
+            }
+        }
+    }
+}
+
+/// reference-gen's wait for its absolute deadline: sleep to it, or (hybrid) sleep to
+/// `margin_ns` before it and spin the rest, trading a fraction of a core for the timer's
+/// wake-up latency.
+pub fn pace_until(deadline_ns: u64, wake: Wake, margin_ns: u64) {
+    if wake == Wake::Hybrid {
+        sleep_until(deadline_ns.saturating_sub(margin_ns));
+        while monotonic_ns() < deadline_ns {
+            std::hint::spin_loop();
+        }
+    } else {
+        sleep_until(deadline_ns);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn waker(wake: Wake, margin_ns: u64) -> Waker {
+        Waker {
+            wake,
+            margin_ns,
+            due_ns: 0,
+        }
+    }
+
+    #[test]
+    fn hybrid_sleeps_to_the_margin_once_per_expected_sample() {
+        let mut w = waker(Wake::Hybrid, 300_000);
+        assert_eq!(w.sleeps_until(), None, "nothing expected: poll");
+        w.expect(10_000_000);
+        assert_eq!(w.sleeps_until(), Some(9_700_000));
+        // A due time in the past: no sleep, and polling from then on.
+        w.expect(1);
+        assert_eq!(w.sleeps_until(), Some(0));
+        let mut spin = waker(Wake::Spin, 300_000);
+        spin.expect(10_000_000);
+        assert_eq!(spin.sleeps_until(), None, "spin never sleeps");
+        let mut ev = waker(Wake::Event, 300_000);
+        ev.expect(10_000_000);
+        assert_eq!(ev.sleeps_until(), None, "event blocks on the event");
+    }
+
+    #[test]
+    fn pace_until_reaches_the_deadline_in_both_ways() {
+        for wake in [Wake::Event, Wake::Hybrid] {
+            let deadline = monotonic_ns() + 2_000_000;
+            pace_until(deadline, wake, 500_000);
+            assert!(monotonic_ns() >= deadline, "{wake:?} returned early");
+        }
+    }
+}
