@@ -75,7 +75,7 @@ pub fn draw(f: &mut Frame, st: &MonitorState, live: &Liveness, header: &str) {
     let rows = Layout::default()
         .direction(Direction::Vertical)
         .constraints([
-            Constraint::Length(3),
+            Constraint::Length(if st.servo.is_some() { 4 } else { 3 }),
             Constraint::Min(6),
             Constraint::Length(10),
         ])
@@ -86,11 +86,17 @@ pub fn draw(f: &mut Frame, st: &MonitorState, live: &Liveness, header: &str) {
             Style::default().fg(if b { Color::Green } else { Color::Red }),
         )
     };
-    let status = Paragraph::new(vec![Line::from(vec![
+    // The state's source tells which process stands in the plant's place.
+    let plant = match st.state_source {
+        Some(shared::msg::source::SIMULATED) => "plant-sim",
+        Some(_) => "servo-bridge",
+        None => "plant",
+    };
+    let mut lines = vec![Line::from(vec![
         Span::raw(format!("{header}  ")),
         dot(live.reference_gen, "reference-gen"),
         dot(live.controller, "controller"),
-        dot(live.plant, "plant"),
+        dot(live.plant, plant),
         Span::raw(format!(
             "  t = {:.2} s  misses: ref {} ctl {}  lost: chain {} monitor {}  (q quits)",
             st.last_t,
@@ -99,8 +105,32 @@ pub fn draw(f: &mut Frame, st: &MonitorState, live: &Liveness, header: &str) {
             st.lost_by_chain,
             st.lost_by_monitor
         )),
-    ])])
-    .block(Block::default().borders(Borders::ALL).title("hand monitor"));
+    ])];
+    if let Some(sv) = &st.servo {
+        let (what, colour) = match sv.output {
+            shared::msg::output::TRACK => ("track", Color::Green),
+            shared::msg::output::HOLD => ("hold", Color::Yellow),
+            _ => ("safe", Color::Red),
+        };
+        let pulses: Vec<String> = sv
+            .pulses
+            .iter()
+            .map(|(c, p)| format!("ch{c} {p:.1} µs"))
+            .collect();
+        lines.push(Line::from(vec![
+            Span::raw("servo "),
+            Span::styled(what, Style::default().fg(colour)),
+            Span::raw(format!(
+                "  {}  frames {}  serial write {}  serial failures {}",
+                pulses.join("  "),
+                sv.frames,
+                sv.write_us.map_or("—".into(), |w| format!("{w:.1} µs")),
+                sv.serial_failures
+            )),
+        ]));
+    }
+    let status =
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title("hand monitor"));
     f.render_widget(status, rows[0]);
     let joint_rows = Layout::default()
         .direction(Direction::Vertical)

@@ -18,7 +18,7 @@ use crossterm::terminal::{
 use ratatui::backend::CrosstermBackend;
 use ratatui::Terminal;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc};
-use shared::msg::{CommandSample, ReferenceSample, StateSample};
+use shared::msg::{CommandSample, ReferenceSample, ServoSample, StateSample};
 
 use draw::Liveness;
 use state::MonitorState;
@@ -41,6 +41,8 @@ struct Attached {
     refs: Inlet<ReferenceSample>,
     states: Inlet<StateSample>,
     cmds: Inlet<CommandSample>,
+    /// The servo bridge's frames, when the bridge is in the set.
+    servo: Option<Inlet<ServoSample>>,
     quiet_since: Option<Instant>,
 }
 
@@ -49,6 +51,7 @@ fn attach(node: &iceoryx2::prelude::Node<Svc>, bus: &Bus) -> Option<Attached> {
         refs: Inlet::open_existing(node, bus, Stream::Reference, 64).ok()?,
         states: Inlet::open_existing(node, bus, Stream::State, 64).ok()?,
         cmds: Inlet::open_existing(node, bus, Stream::Command, 64).ok()?,
+        servo: Inlet::open_existing(node, bus, Stream::Servo, 16).ok(),
         quiet_since: None,
     })
 }
@@ -93,6 +96,14 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
             a.refs.drain(|h, r| s.on_reference(h, r))?;
             a.cmds.drain(|h, c| s.on_command(h, c))?;
             a.states.drain(|h, x| s.on_state(h, x))?;
+            if a.servo.is_none() && last_attach_try.elapsed() >= Duration::from_millis(250) {
+                // The bridge creates its frame service after the state service.
+                last_attach_try = Instant::now();
+                a.servo = Inlet::open_existing(&node, &bus, Stream::Servo, 16).ok();
+            }
+            if let Some(sv) = a.servo.as_mut() {
+                sv.drain(|h, f| s.on_servo(h, f))?;
+            }
             st.lost_by_monitor = a.refs.lost + a.states.lost + a.cmds.lost;
             let live = Liveness {
                 reference_gen: a.refs.publishers() > 0,
@@ -195,6 +206,58 @@ mod tests {
         }
     }
 
+    /// The panel drawn on a test backend `width` wide, as text (reference-gen and controller
+    /// alive, the plant as given).
+    fn render(st: &MonitorState, plant: bool, width: u16) -> String {
+        let mut term = Terminal::new(TestBackend::new(width, 40)).unwrap();
+        let live = Liveness {
+            reference_gen: true,
+            controller: true,
+            plant,
+        };
+        term.draw(|f| draw::draw(f, st, &live, "hand/thumb"))
+            .unwrap();
+        term.backend()
+            .buffer()
+            .content()
+            .iter()
+            .map(|c| c.symbol())
+            .collect()
+    }
+
+    #[test]
+    fn draws_the_servo_bridge_frames() {
+        let mut st = MonitorState::new(0.001);
+        feed(&mut st, 100);
+        let mut s: StateSample = zeroed_sample();
+        s.joints = 2;
+        s.source = shared::msg::source::ESTIMATED;
+        s.k = 100;
+        st.on_state(&Stamp::default(), &s);
+        let mut f: shared::msg::ServoSample = zeroed_sample();
+        f.frame = 41;
+        f.channels = 2;
+        f.output = shared::msg::output::HOLD;
+        f.channel[..2].copy_from_slice(&[0, 3]);
+        f.pulse_us[..2].copy_from_slice(&[1520.0, 1733.25]);
+        f.write_started_ns = 1_000_000;
+        f.write_done_ns = 1_021_500;
+        st.on_servo(&Stamp::default(), &f);
+        st.compact();
+        let text = render(&st, true, 160);
+        for needle in [
+            "● servo-bridge",
+            "servo hold",
+            "ch0 1520.0 µs",
+            "ch3 1733.2 µs",
+            "frames 42",
+            "serial write 21.5 µs",
+            "serial failures 0",
+        ] {
+            assert!(text.contains(needle), "{needle} not drawn in {text}");
+        }
+    }
+
     #[test]
     fn draws_recorded_samples() {
         let mut st = MonitorState::new(0.001);
@@ -206,21 +269,7 @@ mod tests {
         assert!(t > 2.99);
         assert!((last_err - (0.1 * t.sin()).to_degrees()).abs() < 1e-9);
         assert!((st.e2e_us.back().unwrap().1 - 80.0).abs() < 1e-9);
-        let mut term = Terminal::new(TestBackend::new(140, 40)).unwrap();
-        let live = Liveness {
-            reference_gen: true,
-            controller: true,
-            plant: false,
-        };
-        term.draw(|f| draw::draw(f, &st, &live, "hand/thumb"))
-            .unwrap();
-        let text: String = term
-            .backend()
-            .buffer()
-            .content()
-            .iter()
-            .map(|c| c.symbol())
-            .collect();
+        let text = render(&st, false, 140);
         for needle in [
             "hand monitor",
             "joint 1 angle",

@@ -4,15 +4,32 @@
 use std::collections::VecDeque;
 
 use shared::model::MAX_JOINTS;
-use shared::msg::{CommandSample, ReferenceSample, Stamp, StateSample};
+use shared::msg::{CommandSample, ReferenceSample, ServoSample, Stamp, StateSample};
 
 /// Seconds of history the charts show.
 pub const WINDOW_S: f64 = 5.0;
 /// Points kept per series (decimated to stay light).
 const MAX_POINTS: usize = 2000;
 
+/// The servo bridge's newest frame.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct ServoView {
+    pub frames: u64,
+    /// One of `shared::msg::output`.
+    pub output: u32,
+    /// (channel, µs) of the newest frame.
+    pub pulses: Vec<(u32, f64)>,
+    /// Serial write and flush of the newest frame that reached the port (µs).
+    pub write_us: Option<f64>,
+    pub serial_failures: u64,
+}
+
 #[derive(Debug, Default)]
 pub struct MonitorState {
+    /// The newest frame of the servo bridge (runs with it).
+    pub servo: Option<ServoView>,
+    /// `source` of the newest state (simulated, estimated, measured).
+    pub state_source: Option<u32>,
     pub joints: usize,
     /// (t, desired angle, deg) and (t, actual angle, deg) per joint.
     pub desired: [VecDeque<(f64, f64)>; MAX_JOINTS],
@@ -86,6 +103,7 @@ impl MonitorState {
     pub fn on_state(&mut self, stamp: &Stamp, s: &StateSample) {
         self.samples += 1;
         self.joints = s.joints as usize;
+        self.state_source = Some(s.source);
         if s.origin_ns != 0 && stamp.published_ns >= s.origin_ns {
             push(
                 &mut self.e2e_us,
@@ -119,6 +137,25 @@ impl MonitorState {
         self.step_us.make_contiguous();
         self.e2e_us.make_contiguous();
         self.jitter_us.make_contiguous();
+    }
+
+    pub fn on_servo(&mut self, _stamp: &Stamp, s: &ServoSample) {
+        self.samples += 1;
+        let v = self.servo.get_or_insert_with(ServoView::default);
+        v.frames = s.frame + 1;
+        v.output = s.output;
+        v.serial_failures = s.serial_failures;
+        let n = (s.channels as usize).min(shared::msg::MAX_CHANNELS);
+        v.pulses.clear();
+        v.pulses.extend(
+            s.channel[..n]
+                .iter()
+                .copied()
+                .zip(s.pulse_us[..n].iter().copied()),
+        );
+        if s.write_done_ns != 0 && s.write_done_ns >= s.write_started_ns {
+            v.write_us = Some((s.write_done_ns - s.write_started_ns) as f64 / 1e3);
+        }
     }
 
     pub fn on_command(&mut self, _stamp: &Stamp, c: &CommandSample) {
