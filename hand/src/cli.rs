@@ -100,7 +100,15 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Monitor(a) => crate::monitor::run(&a).map_err(runtime),
+        Command::Monitor(a) => {
+            // Without a terminal there is nothing to draw on: bad usage, not a failure.
+            if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+                return Err(usage(anyhow::anyhow!(
+                    "hand monitor draws on a terminal; standard output is not one (run it in a terminal or over ssh -t)"
+                )));
+            }
+            crate::monitor::run(&a).map_err(runtime)
+        }
         Command::Run(a) => crate::run_cmd::run(a),
         Command::Servo(a) => crate::run_cmd::servo(a),
         Command::EmulateBoard(a) => crate::run_cmd::emulate(a),

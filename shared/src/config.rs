@@ -16,10 +16,11 @@ use crate::servo::mapping::ChannelMap;
 /// A configuration that cannot be used; the message names the file and key at fault.
 #[derive(Debug, Error)]
 pub enum ConfigError {
-    #[error("cannot read configuration {path}: {source}")]
+    /// The cause is in the message (not chained, so it is printed once).
+    #[error("cannot read configuration {path}: {cause}")]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
@@ -377,9 +378,9 @@ impl Config {
 
 /// Read, parse and validate a configuration file.
 pub fn load(path: &Path) -> Result<Config, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+    let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let default_name = path
         .file_stem()

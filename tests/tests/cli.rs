@@ -96,7 +96,13 @@ fn configuration_errors_exit_2_naming_the_key() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/x.toml"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("/nonexistent/x.toml"), "{err}");
+    assert_eq!(
+        err.matches("No such file or directory").count(),
+        1,
+        "the cause is said once: {err}"
+    );
 
     std::fs::write(
         &bad,
@@ -114,6 +120,23 @@ fn configuration_errors_exit_2_naming_the_key() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
+    // Bad values that only the command can judge.
+    for args in [
+        &["bench", "loop", "--rate", "0"][..],
+        &["bench", "loop", "--duration", "0"][..],
+        &["bench", "loop", "--wake", "hybrid", "--duration=-1"][..],
+    ] {
+        let o = hand().args(args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("must be positive"));
+    }
+    // The monitor without a terminal to draw on (standard output is a pipe here).
+    let o = hand()
+        .args(["monitor", "--prefix", "nobody"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("terminal"));
 }
 
 #[test]

@@ -83,6 +83,12 @@ fn configure(base: &Config, args: &LoopArgs, rate: f64, wake: Wake) -> Result<Co
     if !(rate.is_finite() && rate > 0.0) {
         return Err(anyhow!("--rate must be positive, got {rate}"));
     }
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        return Err(anyhow!(
+            "--duration must be positive, got {}",
+            args.duration
+        ));
+    }
     cfg.period = 1.0 / rate;
     let steps = (args.duration * rate).round().max(1.0);
     cfg.duration = steps / rate;
