@@ -97,46 +97,60 @@ pub fn state_point<const N: usize>(p: &RefPoint) -> (SVector<f64, N>, SVector<f6
     (z, zd)
 }
 
-/// Monomial coefficients (in r/h) of the cubic Hermite segment between two points.
-#[inline]
-fn hermite<const N: usize>(
-    z0: &SVector<f64, N>,
-    zd0: &SVector<f64, N>,
-    z1: &SVector<f64, N>,
-    zd1: &SVector<f64, N>,
-    h: f64,
-) -> [SVector<f64, N>; 4] {
-    let v0 = zd0 * h;
-    let v1 = zd1 * h;
-    [
-        *z0,
-        v0,
-        (z1 - z0) * 3.0 - v0 * 2.0 - v1,
-        (z0 - z1) * 2.0 + v0 + v1,
-    ]
-}
+/// The cubic Hermite segment between two points, p(r) = Σ_k c_k (r/h)^k with
+/// c = [z0, v0, 3(z1 − z0) − 2v0 − v1, 2(z0 − z1) + v0 + v1] (v = h ż), as a linear map of the
+/// point data y = [z0, v0, z1, v1]: `HERMITE[k][m]` is c_k's weight on y_m.
+const HERMITE: [[f64; 4]; 4] = [
+    [1.0, 0.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0, 0.0],
+    [-3.0, -2.0, 3.0, -1.0],
+    [2.0, 1.0, -2.0, 1.0],
+];
 
-/// Coefficients of p(ℓ − u) in u/h, for a segment of length ℓ = λ h.
-#[inline]
-fn reflect<const N: usize>(c: &[SVector<f64, N>; 4], lambda: f64) -> [SVector<f64, N>; 4] {
+/// Weights of the monomials of p(λh − u) in u/h on those of p(r) in r/h, for a segment of length
+/// ℓ = λh (the forward integral b runs against the segment's direction):
+/// `reflect(λ)[k][i]` is the weight of c_i in the k-th coefficient of the reflected polynomial.
+fn reflect(lambda: f64) -> [[f64; 4]; 4] {
     let l2 = lambda * lambda;
     [
-        c[0] + c[1] * lambda + c[2] * l2 + c[3] * (l2 * lambda),
-        -(c[1] + c[2] * (2.0 * lambda) + c[3] * (3.0 * l2)),
-        c[2] + c[3] * (3.0 * lambda),
-        -c[3],
+        [1.0, lambda, l2, l2 * lambda],
+        [0.0, -1.0, -2.0 * lambda, -3.0 * l2],
+        [0.0, 0.0, 1.0, 3.0 * lambda],
+        [0.0, 0.0, 0.0, -1.0],
     ]
 }
 
-/// Segment weights in balanced coordinates: HA_k = M_kᵀ diag(t∘q), HB_k = M_k diag(1/t) D diag(q).
+/// Σ_k w_k · map[k][m] for each m: weights on monomials turned into weights on what the
+/// monomials are made of.
+fn fold<const N: usize>(
+    w: &[SMatrix<f64, N, N>; 4],
+    map: &[[f64; 4]; 4],
+) -> [SMatrix<f64, N, N>; 4] {
+    let mut out = [SMatrix::<f64, N, N>::zeros(); 4];
+    for (k, wk) in w.iter().enumerate() {
+        for (m, om) in out.iter_mut().enumerate() {
+            if map[k][m] != 0.0 {
+                *om += wk * map[k][m];
+            }
+        }
+    }
+    out
+}
+
+/// One segment's weights in balanced coordinates on the point data [z0, v0, z1, v1] of its two
+/// ends: the a side from HA_k = M_kᵀ diag(t∘q), the b side from HB_k = M_k diag(1/t) D diag(q)
+/// applied to the reflected segment. Folding the Hermite and reflection maps into the weights
+/// once per step leaves four matrix-vector products per segment and side.
 struct SegmentWeights<const N: usize> {
     e: SMatrix<f64, N, N>,
-    ha: [SMatrix<f64, N, N>; 4],
-    hb: [SMatrix<f64, N, N>; 4],
+    et: SMatrix<f64, N, N>,
+    pa: [SMatrix<f64, N, N>; 4],
+    pb: [SMatrix<f64, N, N>; 4],
 }
 
 impl<const N: usize> SegmentWeights<N> {
-    fn new(m: &Moments<N>, tq: &SVector<f64, N>, db: &SMatrix<f64, N, N>) -> Self {
+    /// Weights of a segment integrated over λh of its length h.
+    fn new(m: &Moments<N>, tq: &SVector<f64, N>, db: &SMatrix<f64, N, N>, lambda: f64) -> Self {
         let mut ha = [SMatrix::<f64, N, N>::zeros(); 4];
         let mut hb = ha;
         for k in 0..4 {
@@ -144,17 +158,23 @@ impl<const N: usize> SegmentWeights<N> {
             ha[k] = SMatrix::from_fn(|i, j| mt[(i, j)] * tq[j]);
             hb[k] = m.m[k] * db;
         }
-        SegmentWeights { e: m.e, ha, hb }
+        let hb = fold(&hb, &reflect(lambda));
+        SegmentWeights {
+            e: m.e,
+            et: m.e.transpose(),
+            pa: fold(&ha, &HERMITE),
+            pb: fold(&hb, &HERMITE),
+        }
     }
 
     #[inline]
-    fn a(&self, c: &[SVector<f64, N>; 4]) -> SVector<f64, N> {
-        self.ha[0] * c[0] + self.ha[1] * c[1] + self.ha[2] * c[2] + self.ha[3] * c[3]
+    fn a(&self, y: [&SVector<f64, N>; 4]) -> SVector<f64, N> {
+        self.pa[0] * y[0] + self.pa[1] * y[1] + self.pa[2] * y[2] + self.pa[3] * y[3]
     }
 
     #[inline]
-    fn b(&self, d: &[SVector<f64, N>; 4]) -> SVector<f64, N> {
-        self.hb[0] * d[0] + self.hb[1] * d[1] + self.hb[2] * d[2] + self.hb[3] * d[3]
+    fn b(&self, y: [&SVector<f64, N>; 4]) -> SVector<f64, N> {
+        self.pb[0] * y[0] + self.pb[1] * y[1] + self.pb[2] * y[2] + self.pb[3] * y[3]
     }
 }
 
@@ -189,12 +209,13 @@ pub fn preview_integrals<const N: usize>(
     if full == last || rho <= 1e-12 * h {
         rho = 0.0;
     }
-    let wh = SegmentWeights::new(&moments(&bal.b, h, h), &tq, &db);
-    let wr = (rho > 0.0).then(|| SegmentWeights::new(&moments(&bal.b, rho, h), &tq, &db));
-    let coeffs = |j: usize| {
-        let (z0, zd0) = state_point::<N>(&points[j]);
-        let (z1, zd1) = state_point::<N>(&points[j + 1]);
-        hermite(&z0, &zd0, &z1, &zd1, h)
+    let wh = SegmentWeights::new(&moments(&bal.b, h, h), &tq, &db, 1.0);
+    let wr = (rho > 0.0).then(|| SegmentWeights::new(&moments(&bal.b, rho, h), &tq, &db, rho / h));
+    // The points in state order, z and v = h ż; each loop converts each point once and carries
+    // it to the neighbouring segment.
+    let point = |j: usize| {
+        let (z, zd) = state_point::<N>(&points[j]);
+        (z, zd * h)
     };
     // Tail beyond the window, reference held at the last point.
     let (zl, _) = state_point::<N>(&points[last]);
@@ -212,19 +233,27 @@ pub fn preview_integrals<const N: usize>(
         Some((_, it)) => it.transpose() * tq.component_mul(&zl),
         None => zero,
     };
+    let (mut z1, mut v1) = point(full);
     if let Some(w) = &wr {
-        a = w.e.transpose() * a + w.a(&coeffs(full));
+        let (z2, v2) = point(full + 1);
+        a = w.et * a + w.a([&z1, &v1, &z2, &v2]);
     }
     for j in (0..full).rev() {
-        a = wh.e.transpose() * a + wh.a(&coeffs(j));
+        let (z0, v0) = point(j);
+        a = wh.et * a + wh.a([&z0, &v0, &z1, &v1]);
+        (z1, v1) = (z0, v0);
     }
     // b: forward from t.
     let mut b = zero;
+    let (mut z0, mut v0) = point(0);
     for j in 0..full {
-        b = wh.e * b + wh.b(&reflect(&coeffs(j), 1.0));
+        let (z1, v1) = point(j + 1);
+        b = wh.e * b + wh.b([&z0, &v0, &z1, &v1]);
+        (z0, v0) = (z1, v1);
     }
     if let Some(w) = &wr {
-        b = w.e * b + w.b(&reflect(&coeffs(full), rho / h));
+        let (z1, v1) = point(full + 1);
+        b = w.e * b + w.b([&z0, &v0, &z1, &v1]);
     }
     if let Some((et, it)) = &tail {
         b = et * b + it * (db * zl);
