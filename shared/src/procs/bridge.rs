@@ -16,6 +16,7 @@ use crate::servo::board::Board;
 use crate::servo::mapping::RateLimiter;
 
 use super::plant_side::PlantSide;
+use super::serial_line::{Frame, Line, SerialLine, Written};
 use super::wake::Waker;
 use super::{linger, setup, stopped, LoopGuard, ProcArgs, ProcError};
 
@@ -25,84 +26,6 @@ pub enum Output {
     Track,
     Hold,
     Silent,
-}
-
-/// The serial side: the board when it is up, the retry schedule when it is not.
-struct Line {
-    path: String,
-    channels: Vec<crate::servo::mapping::ChannelMap>,
-    /// The error bits last reported (reported again only when they change).
-    errors: crate::servo::protocol::MaestroErrors,
-    /// Speed/acceleration to be sent again (after a reconnection).
-    needs_config: bool,
-    kind: crate::servo::emulator::BoardKind,
-    baud: u32,
-    board: Option<Board>,
-    retry_at: u64,
-    backoff_ns: u64,
-    failures: u64,
-}
-
-impl Line {
-    /// Ask the board for its error bits (Maestro) and report a change.
-    fn check_errors(&mut self) {
-        if let Some(b) = self.board.as_mut() {
-            if let Ok(Some(errs)) = b.errors() {
-                if errs != self.errors {
-                    if errs.is_empty() {
-                        eprintln!("servo-bridge: {}: board errors cleared", self.path);
-                    } else {
-                        eprintln!("servo-bridge: {}: board reports errors: {errs}", self.path);
-                    }
-                    self.errors = errs;
-                }
-            }
-        }
-    }
-
-    /// Write one frame; the CLOCK_MONOTONIC ns around the write when it reached the port.
-    fn write(&mut self, pulses: &[(u8, f64)], frame_ms: u32, now: u64) -> Option<(u64, u64)> {
-        if self.board.is_none() && now >= self.retry_at {
-            match Board::open(self.kind, &self.path, self.baud) {
-                Ok(b) => {
-                    eprintln!("servo-bridge: serial port {} is back", self.path);
-                    // Settings follow the first frame that gets through.
-                    self.needs_config = true;
-                    self.board = Some(b);
-                    self.backoff_ns = 100_000_000;
-                }
-                Err(_) => {
-                    self.retry_at = now + self.backoff_ns;
-                    self.backoff_ns = (self.backoff_ns * 2).min(2_000_000_000);
-                }
-            }
-        }
-        let b = self.board.as_mut()?;
-        let started = monotonic_ns();
-        let r = b.write_frame(pulses, frame_ms);
-        let done = monotonic_ns();
-        let r = r.and_then(|()| {
-            if self.needs_config {
-                self.needs_config = false;
-                b.configure(&self.channels)?;
-            }
-            Ok(())
-        });
-        match r {
-            Ok(()) => Some((started, done)),
-            Err(e) => {
-                self.failures += 1;
-                // Reported once per outage, not once per frame.
-                eprintln!(
-                    "servo-bridge: serial port {} failed ({e}); outputs held safe, retrying with backoff",
-                    self.path
-                );
-                self.board = None;
-                self.retry_at = now + self.backoff_ns;
-                None
-            }
-        }
-    }
 }
 
 /// The safe pulses of `out` (hold: the last safe ones; silent: parked or released), appended
@@ -121,37 +44,24 @@ fn safe_pulses(cfg: &Config, last: &[Option<f64>], out: Output, pulses: &mut Vec
 /// The frames the bridge wrote, on the `servo` stream.
 struct FrameLog {
     outlet: ipc::Outlet<ServoSample>,
-    frame: u64,
 }
 
 impl FrameLog {
-    fn publish(
-        &mut self,
-        k: u64,
-        out: Output,
-        pulses: &[(u8, f64)],
-        written: Option<(u64, u64)>,
-        failures: u64,
-    ) -> Result<(), ipc::IpcError> {
-        let frame = self.frame;
-        self.frame += 1;
-        let (started, done) = written.unwrap_or((0, 0));
+    fn publish(&mut self, w: &Written) -> Result<(), ipc::IpcError> {
+        let f = &w.frame;
+        let (started, done) = w.stamps.unwrap_or((0, 0));
         self.outlet.publish(|s| {
-            s.frame = frame;
-            s.k = k;
-            s.channels = pulses.len().min(MAX_CHANNELS) as u32;
-            s.output = match out {
-                Output::Track => output::TRACK,
-                Output::Hold => output::HOLD,
-                Output::Silent => output::SAFE,
-            };
-            for (i, (ch, p)) in pulses.iter().take(MAX_CHANNELS).enumerate() {
+            s.frame = f.frame;
+            s.k = f.k;
+            s.channels = f.channels.min(MAX_CHANNELS) as u32;
+            s.output = f.output;
+            for (i, (ch, p)) in f.pulses().iter().enumerate() {
                 s.channel[i] = *ch as u32;
                 s.pulse_us[i] = *p;
             }
             s.write_started_ns = started;
             s.write_done_ns = done;
-            s.serial_failures = failures;
+            s.serial_failures = w.failures;
         })?;
         Ok(())
     }
@@ -198,7 +108,6 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     let mut side = PlantSide::open(&node, &bus, &cfg, source::ESTIMATED, stop)?;
     let mut frames = FrameLog {
         outlet: ipc::Outlet::open(&node, &bus, ipc::Stream::Servo)?,
-        frame: 0,
     };
     eprintln!(
         "servo-bridge: {:?} board on {path}, {} channels at {} Hz, {} mode; reclaimed {cleaned} dead node(s)",
@@ -207,7 +116,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         cfg.servo.frame_rate,
         cfg.mode.name()
     );
-    let mut line = Line {
+    let line = Line {
         path: path.clone(),
         channels: cfg.servo.channels.clone(),
         errors: start_errors,
@@ -219,6 +128,9 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         backoff_ns: 100_000_000,
         failures: 0,
     };
+    let mut serial = SerialLine::start(line).map_err(|e| {
+        ProcError::Runtime(format!("servo-bridge: cannot start the serial thread: {e}"))
+    })?;
     let n = cfg.joints();
     let last_k = cfg.steps() as u64;
     let mut twin = Plant::new(
@@ -227,111 +139,130 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         &cfg.initial_rates,
         cfg.plant_substeps,
     );
-    side.publish(&twin, 0, None)?;
     let frame_ns = (1e9 / cfg.servo.frame_rate) as u64;
     let frame_ms = (1e3 / cfg.servo.frame_rate).round() as u32;
     let hold_ns = (cfg.servo.timeout_periods as f64 * cfg.period * 1e9) as u64;
     let silence_ns = (cfg.servo.silence * 1e9) as u64;
     let mut limiters = vec![RateLimiter::default(); cfg.servo.channels.len()];
     let mut last_safe: Vec<Option<f64>> = vec![None; cfg.servo.channels.len()];
-    let mut last_cmd_ns = monotonic_ns();
-    let mut next_frame = monotonic_ns();
-    let mut output = Output::Track;
     let mut bad_values = 0u64;
     let mut done = false;
     // Period of the twin's state.
     let mut twin_k = 0u64;
     let mut pulses: Vec<(u8, f64)> = Vec::with_capacity(cfg.servo.channels.len());
-    let mut next_error_check = monotonic_ns() + 1_000_000_000;
+    let mut frame_index = 0u64;
+    let mut frame = |k: u64, out: Output, pulses: &[(u8, f64)]| {
+        let c = pulses.len().min(MAX_CHANNELS);
+        let mut f = Frame {
+            frame: frame_index,
+            k,
+            output: output_code(out),
+            channels: c,
+            pulses: [(0, 0.0); MAX_CHANNELS],
+            frame_ms,
+        };
+        f.pulses[..c].copy_from_slice(&pulses[..c]);
+        frame_index += 1;
+        f
+    };
     let period_ns = (cfg.period * 1e9).round() as u64;
     let mut waker = Waker::new(&cfg);
     let guard = LoopGuard::enter();
-    while !stopped(stop) && !done {
-        waker.wait(&side.commands)?;
-        if let Some(sample) = side.commands.newest()? {
-            let received = monotonic_ns();
-            let cmd = *sample.payload();
-            let seq = sample.user_header().seq;
-            drop(sample);
-            last_cmd_ns = received;
-            if cfg.mode == crate::config::Mode::Realtime {
-                waker.expect(cmd.origin_ns + period_ns);
-            }
-            if cmd.k >= last_k {
-                done = true;
-            } else if cmd.tau[..n].iter().all(|t| t.is_finite()) {
-                if twin.step(&cmd.tau, cfg.period).is_err() {
-                    bad_values += 1;
+    // The loop; whatever way it ends, the safe state is written below.
+    let result = (|| -> Result<(), ProcError> {
+        side.publish(&twin, 0, None)?;
+        let mut last_cmd_ns = monotonic_ns();
+        let mut next_frame = monotonic_ns();
+        let mut output = Output::Track;
+        while !stopped(stop) && !done {
+            waker.wait(&side.commands)?;
+            if let Some(sample) = side.commands.newest()? {
+                let received = monotonic_ns();
+                let cmd = *sample.payload();
+                let seq = sample.user_header().seq;
+                drop(sample);
+                last_cmd_ns = received;
+                if cfg.mode == crate::config::Mode::Realtime {
+                    waker.expect(cmd.origin_ns + period_ns);
+                }
+                if cmd.k >= last_k {
+                    done = true;
+                } else if cmd.tau[..n].iter().all(|t| t.is_finite()) {
+                    if twin.step(&cmd.tau, cfg.period).is_err() {
+                        bad_values += 1;
+                    } else {
+                        twin_k = cmd.k + 1;
+                        side.publish(&twin, twin_k, Some((seq, &cmd, received)))?;
+                    }
                 } else {
-                    twin_k = cmd.k + 1;
-                    side.publish(&twin, twin_k, Some((seq, &cmd, received)))?;
+                    bad_values += 1;
+                    if bad_values == 1 {
+                        eprintln!("servo-bridge: a command with non-finite torques was ignored (outputs held)");
+                    }
+                }
+            }
+            while let Some(w) = serial.take() {
+                frames.publish(&w)?;
+            }
+            let now = monotonic_ns();
+            if now < next_frame {
+                continue;
+            }
+            next_frame = next_frame.max(now.saturating_sub(frame_ns)) + frame_ns;
+            let quiet = now.saturating_sub(last_cmd_ns);
+            let wanted = if quiet > silence_ns {
+                Output::Silent
+            } else if quiet > hold_ns {
+                Output::Hold
+            } else {
+                Output::Track
+            };
+            if wanted != output {
+                eprintln!(
+                    "servo-bridge: outputs {:?} → {:?} ({:.3} s without a command)",
+                    output,
+                    wanted,
+                    quiet as f64 / 1e9
+                );
+                output = wanted;
+            }
+            pulses.clear();
+            if output == Output::Track {
+                for ((c, lim), safe) in cfg
+                    .servo
+                    .channels
+                    .iter()
+                    .zip(&mut limiters)
+                    .zip(&mut last_safe)
+                {
+                    match c.pulse(&twin.q[..n]) {
+                        Some(p) => {
+                            let p = lim.step(p, frame_ns as f64 / 1e9, c.rate_limit);
+                            *safe = Some(p);
+                            pulses.push((c.channel, p));
+                        }
+                        None => pulses.push((c.channel, safe.unwrap_or(c.neutral))),
+                    }
                 }
             } else {
-                bad_values += 1;
-                if bad_values == 1 {
-                    eprintln!("servo-bridge: a command with non-finite torques was ignored (outputs held)");
-                }
+                safe_pulses(&cfg, &last_safe, output, &mut pulses);
             }
+            serial.post(frame(twin_k, output, &pulses));
         }
-        let now = monotonic_ns();
-        if now < next_frame {
-            continue;
-        }
-        next_frame = next_frame.max(now.saturating_sub(frame_ns)) + frame_ns;
-        let quiet = now.saturating_sub(last_cmd_ns);
-        let wanted = if quiet > silence_ns {
-            Output::Silent
-        } else if quiet > hold_ns {
-            Output::Hold
-        } else {
-            Output::Track
-        };
-        if wanted != output {
-            eprintln!(
-                "servo-bridge: outputs {:?} → {:?} ({:.3} s without a command)",
-                output,
-                wanted,
-                quiet as f64 / 1e9
-            );
-            output = wanted;
-        }
-        pulses.clear();
-        if output == Output::Track {
-            for ((c, lim), safe) in cfg
-                .servo
-                .channels
-                .iter()
-                .zip(&mut limiters)
-                .zip(&mut last_safe)
-            {
-                match c.pulse(&twin.q[..n]) {
-                    Some(p) => {
-                        let p = lim.step(p, frame_ns as f64 / 1e9, c.rate_limit);
-                        *safe = Some(p);
-                        pulses.push((c.channel, p));
-                    }
-                    None => pulses.push((c.channel, safe.unwrap_or(c.neutral))),
-                }
-            }
-        } else {
-            safe_pulses(&cfg, &last_safe, output, &mut pulses);
-        }
-        let written = line.write(&pulses, frame_ms, now);
-        frames.publish(twin_k, output, &pulses, written, line.failures)?;
-        // Get Errors once a second (Maestro).
-        if now >= next_error_check {
-            next_error_check = now + 1_000_000_000;
-            line.check_errors();
-        }
-    }
+        Ok(())
+    })();
     drop(guard);
-    // Every way out ends in the safe state on the wire.
+    // Every way out ends in the safe state on the wire: post it, let the serial thread write
+    // everything posted, and record what it wrote.
     pulses.clear();
     safe_pulses(&cfg, &last_safe, Output::Silent, &mut pulses);
-    let written = line.write(&pulses, frame_ms, monotonic_ns());
-    frames.publish(twin_k, Output::Silent, &pulses, written, line.failures)?;
+    serial.post(frame(twin_k, Output::Silent, &pulses));
+    let line = serial.finish();
+    while let Some(w) = serial.take() {
+        let _ = frames.publish(&w);
+    }
     eprintln!(
-        "servo-bridge: stopped with outputs {}: {} states sent, {} commands received, {} lost, {} bad commands, {} serial failures",
+        "servo-bridge: stopped with outputs {}: {} states sent, {} commands received, {} lost, {} bad commands, {} serial failures, {} frames dropped",
         match cfg.servo.on_silence {
             Silence::Release => "released",
             Silence::Park => "parked",
@@ -340,12 +271,27 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         side.commands.received,
         side.commands.lost,
         bad_values,
-        line.failures
+        line.as_ref().map_or(0, |l| l.failures),
+        serial.dropped
     );
+    if line.is_none() {
+        return Err(ProcError::Runtime(
+            "servo-bridge: the serial thread panicked; the safe state may not have reached the board".into(),
+        ));
+    }
+    result?;
     if done {
         linger(stop, args.linger);
     }
     Ok(())
+}
+
+fn output_code(out: Output) -> u32 {
+    match out {
+        Output::Track => output::TRACK,
+        Output::Hold => output::HOLD,
+        Output::Silent => output::SAFE,
+    }
 }
 
 /// Entry point with the port from the configuration (`--port` is handled by the binary).

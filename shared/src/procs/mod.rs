@@ -12,6 +12,7 @@ pub mod controller;
 pub mod plant;
 pub mod plant_side;
 pub mod refgen;
+mod serial_line;
 pub mod wake;
 
 use std::path::PathBuf;

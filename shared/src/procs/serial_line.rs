@@ -1,0 +1,304 @@
+//! The servo bridge's serial side on its own thread, so that the bridge's periodic loop never
+//! blocks on the port: a write and flush (tcdrain) lasts as long as the bytes take on the wire
+//! (about 0.7 ms for a two-channel Maestro frame at 115200 baud), Get Errors waits for its answer,
+//! and a failing port is reopened with backoff. The loop posts frames into a wait-free ring
+//! (rtrb, sized at start) and takes back what was written; the thread writes the newest frame
+//! posted and reports any it skipped as not written.
+
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use rtrb::{Consumer, Producer, RingBuffer};
+
+use crate::clock::monotonic_ns;
+use crate::msg::MAX_CHANNELS;
+use crate::servo::board::Board;
+
+use super::LoopGuard;
+
+/// One frame for the board: `(channel, µs)` per channel, 0 µs releasing the channel.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Frame {
+    pub frame: u64,
+    /// Period of the twin's state the pulses come from, and one of `msg::output`.
+    pub k: u64,
+    pub output: u32,
+    pub channels: usize,
+    pub pulses: [(u8, f64); MAX_CHANNELS],
+    pub frame_ms: u32,
+}
+
+impl Frame {
+    pub fn pulses(&self) -> &[(u8, f64)] {
+        &self.pulses[..self.channels.min(MAX_CHANNELS)]
+    }
+}
+
+/// What became of a frame: the CLOCK_MONOTONIC ns around its write and flush when it reached
+/// the port (None: the port was down, or a newer frame superseded it), serial failures so far.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Written {
+    pub frame: Frame,
+    pub stamps: Option<(u64, u64)>,
+    pub failures: u64,
+}
+
+/// Frames in flight between the loop and the thread (more than a servo frame period of backlog
+/// is superseded anyway).
+const RING: usize = 16;
+
+/// The thread's handle: post frames, take results, finish.
+pub(crate) struct SerialLine {
+    frames: Option<Producer<Frame>>,
+    results: Consumer<Written>,
+    thread: Option<JoinHandle<Line>>,
+    /// Frames the ring had no room for.
+    pub dropped: u64,
+}
+
+impl SerialLine {
+    /// Start the thread on an open line (it inherits the process's scheduling).
+    pub fn start(line: Line) -> std::io::Result<Self> {
+        let (frames, from_loop) = RingBuffer::<Frame>::new(RING);
+        let (to_loop, results) = RingBuffer::<Written>::new(4 * RING);
+        let thread = std::thread::Builder::new()
+            .name("servo-serial".into())
+            .spawn(move || serve(line, from_loop, to_loop))?;
+        Ok(SerialLine {
+            frames: Some(frames),
+            results,
+            thread: Some(thread),
+            dropped: 0,
+        })
+    }
+
+    /// Hand a frame to the thread (wait-free; counted in `dropped` when the ring is full).
+    pub fn post(&mut self, f: Frame) {
+        if let Some(p) = self.frames.as_mut() {
+            if p.push(f).is_err() {
+                self.dropped += 1;
+            }
+        }
+        if let Some(t) = &self.thread {
+            t.thread().unpark();
+        }
+    }
+
+    /// The next frame the thread is done with, if any.
+    pub fn take(&mut self) -> Option<Written> {
+        self.results.pop().ok()
+    }
+
+    /// Let the thread write what is posted, wait for it and give back the line (for the final
+    /// report); the results stay to be taken.
+    pub fn finish(&mut self) -> Option<Line> {
+        self.frames = None;
+        let t = self.thread.take()?;
+        t.thread().unpark();
+        t.join().ok()
+    }
+}
+
+/// The thread: write the newest frame posted, report every frame, ask Get Errors once a second,
+/// until the loop has let go and nothing is left.
+fn serve(mut line: Line, mut frames: Consumer<Frame>, mut results: Producer<Written>) -> Line {
+    let _steady = LoopGuard::enter();
+    let mut next_error_check = monotonic_ns() + 1_000_000_000;
+    loop {
+        let mut newest = None;
+        while let Ok(f) = frames.pop() {
+            if let Some(old) = newest.replace(f) {
+                // Superseded before it reached the wire.
+                let _ = results.push(Written {
+                    frame: old,
+                    stamps: None,
+                    failures: line.failures,
+                });
+            }
+        }
+        match newest {
+            Some(f) => {
+                let stamps = line.write(f.pulses(), f.frame_ms, monotonic_ns());
+                let _ = results.push(Written {
+                    frame: f,
+                    stamps,
+                    failures: line.failures,
+                });
+            }
+            None if frames.is_abandoned() => {
+                // Gone for good (rtrb's documented fence); take what it posted before leaving.
+                std::sync::atomic::fence(std::sync::atomic::Ordering::Acquire);
+                if frames.is_empty() {
+                    return line;
+                }
+            }
+            None => {
+                let now = monotonic_ns();
+                if now >= next_error_check {
+                    next_error_check = now + 1_000_000_000;
+                    line.check_errors();
+                }
+                std::thread::park_timeout(Duration::from_millis(10));
+            }
+        }
+    }
+}
+
+/// The serial side: the board when it is up, the retry schedule when it is not.
+pub(crate) struct Line {
+    pub(crate) path: String,
+    pub(crate) channels: Vec<crate::servo::mapping::ChannelMap>,
+    /// The error bits last reported (reported again only when they change).
+    pub(crate) errors: crate::servo::protocol::MaestroErrors,
+    /// Speed/acceleration to be sent again (after a reconnection).
+    pub(crate) needs_config: bool,
+    pub(crate) kind: crate::servo::emulator::BoardKind,
+    pub(crate) baud: u32,
+    pub(crate) board: Option<Board>,
+    pub(crate) retry_at: u64,
+    pub(crate) backoff_ns: u64,
+    pub(crate) failures: u64,
+}
+
+impl Line {
+    /// Ask the board for its error bits (Maestro) and report a change.
+    fn check_errors(&mut self) {
+        if let Some(b) = self.board.as_mut() {
+            if let Ok(Some(errs)) = b.errors() {
+                if errs != self.errors {
+                    if errs.is_empty() {
+                        eprintln!("servo-bridge: {}: board errors cleared", self.path);
+                    } else {
+                        eprintln!("servo-bridge: {}: board reports errors: {errs}", self.path);
+                    }
+                    self.errors = errs;
+                }
+            }
+        }
+    }
+
+    /// Write one frame; the CLOCK_MONOTONIC ns around the write when it reached the port.
+    fn write(&mut self, pulses: &[(u8, f64)], frame_ms: u32, now: u64) -> Option<(u64, u64)> {
+        if self.board.is_none() && now >= self.retry_at {
+            match Board::open(self.kind, &self.path, self.baud) {
+                Ok(b) => {
+                    eprintln!("servo-bridge: serial port {} is back", self.path);
+                    // Settings follow the first frame that gets through.
+                    self.needs_config = true;
+                    self.board = Some(b);
+                    self.backoff_ns = 100_000_000;
+                }
+                Err(_) => {
+                    self.retry_at = now + self.backoff_ns;
+                    self.backoff_ns = (self.backoff_ns * 2).min(2_000_000_000);
+                }
+            }
+        }
+        let b = self.board.as_mut()?;
+        let started = monotonic_ns();
+        let r = b.write_frame(pulses, frame_ms);
+        let done = monotonic_ns();
+        let r = r.and_then(|()| {
+            if self.needs_config {
+                self.needs_config = false;
+                b.configure(&self.channels)?;
+            }
+            Ok(())
+        });
+        match r {
+            Ok(()) => Some((started, done)),
+            Err(e) => {
+                self.failures += 1;
+                // Reported once per outage, not once per frame.
+                eprintln!(
+                    "servo-bridge: serial port {} failed ({e}); outputs held safe, retrying with backoff",
+                    self.path
+                );
+                self.board = None;
+                self.retry_at = now + self.backoff_ns;
+                None
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::servo::emulator::{BoardKind, EmulatedBoard};
+
+    fn frame(i: u64, us: f64) -> Frame {
+        let mut pulses = [(0u8, 0.0); MAX_CHANNELS];
+        pulses[0] = (0, us);
+        Frame {
+            frame: i,
+            k: i,
+            output: 0,
+            channels: 1,
+            pulses,
+            frame_ms: 20,
+        }
+    }
+
+    fn line(board: Option<Board>, path: &str) -> Line {
+        Line {
+            path: path.into(),
+            channels: Vec::new(),
+            errors: Default::default(),
+            needs_config: false,
+            kind: BoardKind::Maestro,
+            baud: 115_200,
+            board,
+            retry_at: u64::MAX,
+            backoff_ns: 100_000_000,
+            failures: 0,
+        }
+    }
+
+    fn results(s: &mut SerialLine) -> Vec<Written> {
+        std::iter::from_fn(|| s.take()).collect()
+    }
+
+    #[test]
+    fn every_frame_is_reported_once_in_order_and_the_last_reaches_the_board() {
+        let dir = std::env::temp_dir().join(format!("hand-serial-line-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let link = dir.join("board.tty");
+        let emu = EmulatedBoard::start(BoardKind::Maestro, &link).unwrap();
+        let path = link.display().to_string();
+        let board = Board::open(BoardKind::Maestro, &path, 115_200).unwrap();
+        let mut s = SerialLine::start(line(Some(board), &path)).unwrap();
+        for i in 0..5 {
+            s.post(frame(i, 1500.0 + i as f64));
+        }
+        let back = s.finish().expect("the thread gives the line back");
+        assert_eq!(back.failures, 0);
+        let r = results(&mut s);
+        let order: Vec<u64> = r.iter().map(|w| w.frame.frame).collect();
+        assert_eq!(order, [0, 1, 2, 3, 4], "each frame once, in order");
+        let last = r.last().unwrap();
+        let (a, b) = last.stamps.expect("the last frame posted is written");
+        assert!(b >= a);
+        // What reached the board: the last frame's pulse, whatever was superseded before it.
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while emu.snapshot().last_pulse(0) != Some(1504.0) {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the board never saw 1504 µs"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    #[test]
+    fn with_the_port_down_nothing_is_written_and_everything_reported() {
+        let mut s = SerialLine::start(line(None, "/dev/nonexistent-hand-port")).unwrap();
+        for i in 0..3 {
+            s.post(frame(i, 1500.0));
+        }
+        s.finish().unwrap();
+        let r = results(&mut s);
+        assert_eq!(r.len(), 3);
+        assert!(r.iter().all(|w| w.stamps.is_none()));
+    }
+}
