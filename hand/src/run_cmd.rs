@@ -60,7 +60,15 @@ pub fn write_board_log(path: &Path, log: &BoardLog, channels: &[u8]) -> anyhow::
 /// `out/board.tty`.
 pub fn start_emulated(cfg: &config::Config, out: &Path) -> Result<EmulatedBoard, Failure> {
     let link = out.join("board.tty");
-    let b = EmulatedBoard::start(cfg.servo.board, &link)
+    // Channels with a feedback potentiometer are wired to their inputs on the emulated board.
+    let wired = cfg
+        .servo
+        .channels
+        .iter()
+        .filter(|c| c.feedback.is_some())
+        .cloned()
+        .collect();
+    let b = EmulatedBoard::start_wired(cfg.servo.board, &link, wired)
         .with_context(|| format!("starting the emulated board on {}", link.display()))
         .map_err(runtime)?;
     println!("emulated {:?} board on {}", cfg.servo.board, link.display());
@@ -151,11 +159,15 @@ pub struct ServoArgs {
     #[arg(long, default_value = "maestro")]
     pub board: BoardKind,
     /// Channel to drive.
-    #[arg(long)]
-    pub channel: u8,
+    #[arg(long, required_unless_present = "read")]
+    pub channel: Option<u8>,
     /// Pulse width in µs (0 releases the channel).
     #[arg(long)]
     pub pulse: Option<f64>,
+    /// Instead: print the Get Position reading (0–1023) of this Maestro input channel, for
+    /// calibrating a feedback servo (`feedback.at_min` / `at_max`).
+    #[arg(long)]
+    pub read: Option<u8>,
     /// Sweep from --min to --max and back instead.
     #[arg(long)]
     pub sweep: bool,
@@ -180,14 +192,32 @@ pub fn servo(a: ServoArgs) -> Result<(), Failure> {
     if let Ok(Some(errs)) = b.errors() {
         println!("board errors: {errs}");
     }
+    if let Some(input) = a.read {
+        if a.board != BoardKind::Maestro {
+            return Err(usage(anyhow!("--read needs a Maestro (Get Position)")));
+        }
+        let mut out = [0u16; 1];
+        match b.positions(&[input], &mut out).map_err(runtime)? {
+            true => println!("input {input}: {}", out[0]),
+            false => {
+                return Err(runtime(anyhow!(
+                    "the board did not answer Get Position on input {input}"
+                )))
+            }
+        }
+        return Ok(());
+    }
+    let channel = a
+        .channel
+        .ok_or_else(|| usage(anyhow!("give --channel C (or --read INPUT)")))?;
     if a.sweep {
         let steps = 100;
         for i in (0..=steps).chain((0..steps).rev()) {
             let p = a.min + (a.max - a.min) * i as f64 / steps as f64;
-            b.write_frame(&[(a.channel, p)], 20).map_err(runtime)?;
+            b.write_frame(&[(channel, p)], 20).map_err(runtime)?;
             std::thread::sleep(Duration::from_millis(20));
         }
-        println!("swept channel {} over [{}, {}] µs", a.channel, a.min, a.max);
+        println!("swept channel {channel} over [{}, {}] µs", a.min, a.max);
     } else {
         let p = a
             .pulse
@@ -199,8 +229,8 @@ pub fn servo(a: ServoArgs) -> Result<(), Failure> {
                 a.max
             )));
         }
-        b.write_frame(&[(a.channel, p)], 20).map_err(runtime)?;
-        println!("channel {} set to {p} µs", a.channel);
+        b.write_frame(&[(channel, p)], 20).map_err(runtime)?;
+        println!("channel {channel} set to {p} µs");
     }
     Ok(())
 }

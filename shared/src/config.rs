@@ -104,6 +104,52 @@ pub struct ServoSettings {
     pub silence: f64,
     pub on_silence: Silence,
     pub channels: Vec<ChannelMap>,
+    /// Measured positions, when channels have `feedback`.
+    pub feedback: Option<FeedbackSolve>,
+}
+
+/// How the joint angles follow from the feedback channels' angles θ (least squares over the
+/// feedback channels' weights W): q = (WᵀW)⁻¹Wᵀ (θ − offset).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeedbackSolve {
+    /// Indices into the channel table of the channels with feedback, in order.
+    pub channels: Vec<usize>,
+    /// One row per joint, one column per feedback channel.
+    pub pinv: Vec<Vec<f64>>,
+}
+
+/// The least-squares map from the feedback channels' angles to the joint angles; `Err` with
+/// the rank when the channels do not determine every joint.
+fn feedback_solve(channels: &[ChannelMap], joints: usize) -> Result<Option<FeedbackSolve>, String> {
+    let idx: Vec<usize> = (0..channels.len())
+        .filter(|&i| channels[i].feedback.is_some())
+        .collect();
+    if idx.is_empty() {
+        return Ok(None);
+    }
+    let w = nalgebra::DMatrix::from_fn(idx.len(), joints, |r, c| channels[idx[r]].weights[c]);
+    let sv = w.singular_values();
+    let largest = sv.max();
+    let rank = sv
+        .iter()
+        .filter(|s| **s > 1e-9 * largest.max(1e-300))
+        .count();
+    if rank < joints {
+        return Err(format!(
+            "the weights of the channels with feedback determine {rank} of the {joints} joints: every joint needs a channel with feedback that moves it"
+        ));
+    }
+    let gram = w.transpose() * &w;
+    let inv = gram
+        .try_inverse()
+        .ok_or_else(|| "the feedback channels' weights are singular".to_string())?;
+    let pinv = inv * w.transpose();
+    Ok(Some(FeedbackSolve {
+        channels: idx,
+        pinv: (0..joints)
+            .map(|j| pinv.row(j).iter().copied().collect())
+            .collect(),
+    }))
 }
 
 /// Real-time setup: defaults for every process, and per-process overrides.
@@ -807,7 +853,32 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
                 format!("channel {} appears twice in the table", c.channel),
             ));
         }
+        if let Some(f) = &c.feedback {
+            let fkey = format!("servo.channels[{}].feedback", i + 1);
+            if board != BoardKind::Maestro {
+                return Err(invalid(
+                    path,
+                    &fkey,
+                    "feedback is read with the Maestro's Get Position; the SSC-32 has no analog inputs here: use board = \"maestro\" or remove feedback".into(),
+                ));
+            }
+            let clash = channels.iter().any(|o| o.channel == f.input)
+                || channels[..i]
+                    .iter()
+                    .any(|o| o.feedback.as_ref().is_some_and(|g| g.input == f.input));
+            if clash {
+                return Err(invalid(
+                    path,
+                    &fkey,
+                    format!(
+                        "input {} is already used (as a servo output or another feedback input)",
+                        f.input
+                    ),
+                ));
+            }
+        }
     }
+    let feedback = feedback_solve(&channels, n).map_err(|m| invalid(path, "servo.channels", m))?;
     let servo = ServoSettings {
         board,
         port: sv.port.clone(),
@@ -817,6 +888,7 @@ fn validate(file: ConfigFile, path: &Path, default_name: &str) -> Result<Config,
         silence: positive(path, "servo.silence", sv.silence.unwrap_or(1.0))?,
         on_silence: sv.on_silence.unwrap_or(Silence::Release),
         channels,
+        feedback,
     };
     Ok(Config {
         name: file

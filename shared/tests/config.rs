@@ -206,3 +206,42 @@ fn wake_ups_and_the_spin_margin() {
     let m = message(&format!("{BASE}[ipc]\nwake = \"sometimes\"\n"));
     assert!(m.contains("sometimes"), "{m}");
 }
+
+#[test]
+fn feedback_needs_a_maestro_free_inputs_and_every_joint() {
+    let ch = |n: u8, w: &str, input: u8| {
+        format!("[[servo.channels]]\nchannel = {n}\nweights = {w}\ngain = 500.0\nneutral = 1500.0\nmin = 1000.0\nmax = 2000.0\nfeedback = {{ input = {input}, at_min = 100.0, at_max = 900.0 }}\n")
+    };
+    let two = format!("{}{}", ch(0, "[1.0, 0.0]", 6), ch(1, "[0.5, 1.0]", 7));
+    let c = parse(&format!("{BASE}{two}")).unwrap();
+    let fs = c.servo.feedback.expect("feedback configured");
+    assert_eq!(fs.channels, [0, 1]);
+    // pinv of [[1, 0], [0.5, 1]] is its inverse [[1, 0], [−0.5, 1]].
+    let want = [[1.0, 0.0], [-0.5, 1.0]];
+    for (row, w) in fs.pinv.iter().zip(want) {
+        for (a, b) in row.iter().zip(w) {
+            assert!((a - b).abs() < 1e-12, "{:?}", fs.pinv);
+        }
+    }
+    let m = message(&format!("{BASE}[servo]\nboard = \"ssc32\"\n{two}"));
+    assert!(
+        m.contains("servo.channels[1].feedback") && m.contains("Maestro"),
+        "{m}"
+    );
+    let m = message(&format!(
+        "{BASE}{}{}",
+        ch(0, "[1.0, 0.0]", 1),
+        ch(1, "[0.0, 1.0]", 7)
+    ));
+    assert!(
+        m.contains("servo.channels[1].feedback") && m.contains("input 1"),
+        "{m}"
+    );
+    let m = message(&format!("{BASE}{}", ch(0, "[1.0, 0.0]", 6)));
+    assert!(
+        m.contains("servo.channels") && m.contains("1 of the 2 joints"),
+        "{m}"
+    );
+    let m = message(&format!("{BASE}{}", ch(0, "[1.0, 0.0]", 12)));
+    assert!(m.contains("analog input"), "{m}");
+}

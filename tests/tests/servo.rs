@@ -149,6 +149,29 @@ fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
     );
 }
 
+#[test]
+fn feedback_servos_replace_the_twin_by_measurements() {
+    let _g = serial();
+    let dir = scratch("servo-feedback");
+    let cfg = config(&dir, "thumb-sine-feedback", 2.0);
+    let out = dir.join("run");
+    hand_run(&dir, &cfg, "realtime", &out);
+    // About one measured state per servo frame (50 Hz), the rest the twin's estimate.
+    let states = std::fs::read_to_string(out.join("state.csv")).unwrap();
+    let sources: Vec<&str> = states
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(5).unwrap())
+        .collect();
+    let measured = sources.iter().filter(|s| **s == "2").count();
+    assert!(measured >= 50, "{measured} measured states in 2 s");
+    assert!(sources.iter().all(|s| *s == "1" || *s == "2"));
+    assert!(
+        measured < sources.len() / 10,
+        "measurements come at the frame rate, not the control rate"
+    );
+}
+
 /// Pulses of channel 0 the board received in [from, to) (CLOCK_MONOTONIC ns).
 fn pulses(board: &EmulatedBoard, from: u64, to: u64) -> Vec<f64> {
     board

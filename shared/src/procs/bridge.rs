@@ -127,6 +127,13 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         retry_at: 0,
         backoff_ns: 100_000_000,
         failures: 0,
+        inputs: cfg.servo.feedback.as_ref().map_or(Vec::new(), |f| {
+            f.channels
+                .iter()
+                .filter_map(|&i| cfg.servo.channels[i].feedback.as_ref().map(|fb| fb.input))
+                .collect()
+        }),
+        silent_inputs: false,
     };
     let mut serial = SerialLine::start(line).map_err(|e| {
         ProcError::Runtime(format!("servo-bridge: cannot start the serial thread: {e}"))
@@ -146,6 +153,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     let mut limiters = vec![RateLimiter::default(); cfg.servo.channels.len()];
     let mut last_safe: Vec<Option<f64>> = vec![None; cfg.servo.channels.len()];
     let mut bad_values = 0u64;
+    let mut measured = 0u64;
     let mut done = false;
     // Period of the twin's state.
     let mut twin_k = 0u64;
@@ -193,6 +201,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
                     } else {
                         twin_k = cmd.k + 1;
                         side.publish(&twin, twin_k, Some((seq, &cmd, received)))?;
+                        side.source = source::ESTIMATED;
                     }
                 } else {
                     bad_values += 1;
@@ -203,6 +212,13 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
             }
             while let Some(w) = serial.take() {
                 frames.publish(&w)?;
+                if let (Some(r), Some(fs)) = (&w.readings, &cfg.servo.feedback) {
+                    if measure(&cfg.servo.channels, fs, r, &mut twin.q[..n]) {
+                        // The next state carries the measured angles.
+                        side.source = source::MEASURED;
+                        measured += 1;
+                    }
+                }
             }
             let now = monotonic_ns();
             if now < next_frame {
@@ -262,7 +278,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         let _ = frames.publish(&w);
     }
     eprintln!(
-        "servo-bridge: stopped with outputs {}: {} states sent, {} commands received, {} lost, {} bad commands, {} serial failures, {} frames dropped",
+        "servo-bridge: stopped with outputs {}: {} states sent ({measured} measured), {} commands received, {} lost, {} bad commands, {} serial failures, {} frames dropped",
         match cfg.servo.on_silence {
             Silence::Release => "released",
             Silence::Park => "parked",
@@ -284,6 +300,33 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         linger(stop, args.linger);
     }
     Ok(())
+}
+
+/// Replace the twin's joint angles `q` by those the feedback readings say (least squares over
+/// the feedback channels, DESIGN.md §1); false, and `q` untouched, if any value is not finite.
+fn measure(
+    channels: &[crate::servo::mapping::ChannelMap],
+    fs: &crate::config::FeedbackSolve,
+    readings: &[u16; MAX_CHANNELS],
+    q: &mut [f64],
+) -> bool {
+    let mut theta = [0.0; MAX_CHANNELS];
+    for (slot, (&i, r)) in theta.iter_mut().zip(fs.channels.iter().zip(readings)) {
+        let c = &channels[i];
+        match c.angle_of_reading(*r as f64) {
+            Some(a) => *slot = a - c.offset,
+            None => return false,
+        }
+    }
+    let mut out = [0.0; crate::model::MAX_JOINTS];
+    for (j, row) in fs.pinv.iter().enumerate().take(q.len()) {
+        out[j] = row.iter().zip(&theta).map(|(p, t)| p * t).sum();
+    }
+    if !out[..q.len()].iter().all(|v| v.is_finite()) {
+        return false;
+    }
+    q.copy_from_slice(&out[..q.len()]);
+    true
 }
 
 fn output_code(out: Output) -> u32 {

@@ -20,7 +20,8 @@ pub struct PlantSide {
     _references: Probe<ReferenceSample>,
     joints: u32,
     period: f64,
-    source: u32,
+    /// What the next state published is (`msg::source`).
+    pub source: u32,
 }
 
 impl PlantSide {

@@ -41,6 +41,9 @@ pub(crate) struct Written {
     pub frame: Frame,
     pub stamps: Option<(u64, u64)>,
     pub failures: u64,
+    /// Get Position of the feedback inputs right after the frame, in the order of
+    /// `Line::inputs` (None: no feedback, or no answer).
+    pub readings: Option<[u16; MAX_CHANNELS]>,
 }
 
 /// Frames in flight between the loop and the thread (more than a servo frame period of backlog
@@ -113,16 +116,23 @@ fn serve(mut line: Line, mut frames: Consumer<Frame>, mut results: Producer<Writ
                     frame: old,
                     stamps: None,
                     failures: line.failures,
+                    readings: None,
                 });
             }
         }
         match newest {
             Some(f) => {
                 let stamps = line.write(f.pulses(), f.frame_ms, monotonic_ns());
+                let readings = if stamps.is_some() {
+                    line.read_inputs()
+                } else {
+                    None
+                };
                 let _ = results.push(Written {
                     frame: f,
                     stamps,
                     failures: line.failures,
+                    readings,
                 });
             }
             None if frames.is_abandoned() => {
@@ -158,9 +168,52 @@ pub(crate) struct Line {
     pub(crate) retry_at: u64,
     pub(crate) backoff_ns: u64,
     pub(crate) failures: u64,
+    /// Maestro input channels read for feedback after every frame (empty: none).
+    pub(crate) inputs: Vec<u8>,
+    /// The board has failed to answer Get Position (reported once).
+    pub(crate) silent_inputs: bool,
 }
 
 impl Line {
+    /// Get Position of the feedback inputs; a board that does not answer is reported once and
+    /// a port error is a serial failure like a failed write.
+    fn read_inputs(&mut self) -> Option<[u16; MAX_CHANNELS]> {
+        if self.inputs.is_empty() {
+            return None;
+        }
+        let b = self.board.as_mut()?;
+        let mut out = [0u16; MAX_CHANNELS];
+        match b.positions(&self.inputs, &mut out) {
+            Ok(true) => {
+                if self.silent_inputs {
+                    self.silent_inputs = false;
+                    eprintln!("servo-bridge: {}: feedback inputs answer again", self.path);
+                }
+                Some(out)
+            }
+            Ok(false) => {
+                if !self.silent_inputs {
+                    self.silent_inputs = true;
+                    eprintln!(
+                        "servo-bridge: {}: no answer to Get Position on the feedback inputs; the state stays estimated",
+                        self.path
+                    );
+                }
+                None
+            }
+            Err(e) => {
+                self.failures += 1;
+                eprintln!(
+                    "servo-bridge: serial port {} failed reading feedback ({e}); outputs held safe, retrying with backoff",
+                    self.path
+                );
+                self.board = None;
+                self.retry_at = monotonic_ns() + self.backoff_ns;
+                None
+            }
+        }
+    }
+
     /// Ask the board for its error bits (Maestro) and report a change.
     fn check_errors(&mut self) {
         if let Some(b) = self.board.as_mut() {
@@ -252,6 +305,8 @@ mod tests {
             retry_at: u64::MAX,
             backoff_ns: 100_000_000,
             failures: 0,
+            inputs: Vec::new(),
+            silent_inputs: false,
         }
     }
 

@@ -72,6 +72,34 @@ impl Board {
         Ok(())
     }
 
+    /// Maestro Get Position of each input channel into `out` (0–1023 on analog inputs): one
+    /// write of every request, then the two-byte answers in order. `Ok(false)` when the board
+    /// did not answer in time (nothing is read half).
+    pub fn positions(&mut self, inputs: &[u8], out: &mut [u16]) -> std::io::Result<bool> {
+        if self.kind != BoardKind::Maestro || inputs.is_empty() {
+            return Ok(false);
+        }
+        self.buf.clear();
+        for ch in inputs {
+            self.buf
+                .extend_from_slice(&super::protocol::maestro_get_position(*ch));
+        }
+        self.port.write_all(&self.buf)?;
+        let mut ans = [0u8; 2];
+        for slot in out.iter_mut().take(inputs.len()) {
+            match self.port.read_exact(&mut ans) {
+                Ok(()) => *slot = u16::from_le_bytes(ans),
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    // A late answer must not be taken for the next one.
+                    let _ = self.port.clear(serialport::ClearBuffer::Input);
+                    return Ok(false);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(true)
+    }
+
     /// Maestro Get Errors: `Ok(None)` for boards without it or without an answer.
     pub fn errors(&mut self) -> std::io::Result<Option<MaestroErrors>> {
         if self.kind != BoardKind::Maestro {

@@ -1,5 +1,7 @@
 //! An emulated servo board on a pseudo-terminal: it decodes what the bridge writes (Maestro
-//! compact protocol or SSC-32), answers Maestro's Get Errors, keeps every command with its
+//! compact protocol or SSC-32), answers Maestro's Get Errors and, for channels wired with a
+//! feedback potentiometer, Get Position on their input (the servo taken to sit at its last
+//! target), keeps every command with its
 //! CLOCK_MONOTONIC time, and can drop off the line and come back (the path is a symlink that is
 //! pointed at a fresh pseudo-terminal), so the bridge can be tested with no hardware.
 
@@ -115,6 +117,15 @@ pub struct EmulatedBoard {
 impl EmulatedBoard {
     /// Start a board of `kind` reachable at the symlink `link`.
     pub fn start(kind: BoardKind, link: &Path) -> std::io::Result<Self> {
+        Self::start_wired(kind, link, Vec::new())
+    }
+
+    /// As [`start`](Self::start), with the channels whose `feedback` input the board answers.
+    pub fn start_wired(
+        kind: BoardKind,
+        link: &Path,
+        wired: Vec<super::mapping::ChannelMap>,
+    ) -> std::io::Result<Self> {
         let log = Arc::new(Mutex::new(BoardLog::default()));
         let stop = Arc::new(AtomicBool::new(false));
         let online = Arc::new(AtomicBool::new(true));
@@ -127,8 +138,9 @@ impl EmulatedBoard {
             online.clone(),
             link.to_path_buf(),
         );
-        let thread =
-            std::thread::spawn(move || serve(kind, master, slave, link2, log2, stop2, online2));
+        let thread = std::thread::spawn(move || {
+            serve(kind, master, slave, link2, log2, stop2, online2, wired)
+        });
         Ok(EmulatedBoard {
             link: link.to_path_buf(),
             log,
@@ -166,6 +178,25 @@ fn set_nonblocking(f: &File) {
     }
 }
 
+/// The reading of `input`'s potentiometer: the wired channel's last target (µs, not released),
+/// its neutral before any.
+fn reading(log: &BoardLog, wired: &[super::mapping::ChannelMap], input: u8) -> u16 {
+    wired
+        .iter()
+        .find(|c| c.feedback.as_ref().is_some_and(|f| f.input == input))
+        .and_then(|c| {
+            let p = log
+                .commands
+                .iter()
+                .rev()
+                .find_map(|(_, cmd)| pulse_of(cmd, c.channel).filter(|p| *p > 0.0))
+                .unwrap_or(c.neutral);
+            c.reading_of_pulse(p)
+        })
+        .map_or(0, |r| r as u16)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn serve(
     kind: BoardKind,
     master: File,
@@ -174,6 +205,7 @@ fn serve(
     log: Arc<Mutex<BoardLog>>,
     stop: Arc<AtomicBool>,
     online: Arc<AtomicBool>,
+    wired: Vec<super::mapping::ChannelMap>,
 ) {
     let mut master = Some(master);
     let mut _slave = Some(slave);
@@ -227,14 +259,22 @@ fn serve(
                         }
                     }
                 }
-                for c in &cmds {
-                    if *c == BoardCommand::GetErrors {
-                        let _ = m.write_all(&[0, 0]);
-                    }
-                }
                 if let Ok(mut l) = log.lock() {
                     l.garbage += junk;
-                    l.commands.extend(cmds.into_iter().map(|c| (now, c)));
+                    // Answers in order, each seeing the targets sent before it.
+                    for c in cmds {
+                        match c {
+                            BoardCommand::GetErrors => {
+                                let _ = m.write_all(&[0, 0]);
+                            }
+                            BoardCommand::GetPosition { channel } => {
+                                let r = reading(&l, &wired, channel);
+                                let _ = m.write_all(&r.to_le_bytes());
+                            }
+                            _ => {}
+                        }
+                        l.commands.push((now, c));
+                    }
                 }
             }
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {

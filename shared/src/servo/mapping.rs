@@ -37,6 +37,21 @@ pub struct ChannelMap {
     /// Maestro Set Acceleration for the channel (0.25 µs / 10 ms / 80 ms units, ≤ 255).
     #[serde(default)]
     pub acceleration: Option<u16>,
+    /// A feedback servo's position potentiometer read on a Maestro analog input.
+    #[serde(default)]
+    pub feedback: Option<Feedback>,
+}
+
+/// Where a channel's measured position comes from: a Maestro input channel (analog, 0–11)
+/// wired to the servo's feedback potentiometer, read with Get Position (0–1023 for 0–5 V), and
+/// its two calibration readings, taken with the servo held at the channel's `min` and `max`
+/// pulse (`hand servo --pulse … ` then `hand servo --read INPUT`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Feedback {
+    pub input: u8,
+    pub at_min: f64,
+    pub at_max: f64,
 }
 
 fn one() -> f64 {
@@ -71,6 +86,7 @@ impl ChannelMap {
             rate_limit: Some(6000.0),
             speed: None,
             acceleration: None,
+            feedback: None,
         }
     }
 
@@ -127,7 +143,40 @@ impl ChannelMap {
         if self.rate_limit.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
             return bad("rate_limit must be a positive number of µs/s".into());
         }
+        if let Some(f) = &self.feedback {
+            if f.input > super::protocol::MAESTRO_ANALOG_INPUTS {
+                return bad(format!(
+                    "feedback.input {} is not an analog input (0 to {})",
+                    f.input,
+                    super::protocol::MAESTRO_ANALOG_INPUTS
+                ));
+            }
+            let ok = |v: f64| v.is_finite() && (0.0..=1023.0).contains(&v);
+            if !(ok(f.at_min) && ok(f.at_max)) || (f.at_max - f.at_min).abs() < 1.0 {
+                return bad(format!(
+                    "feedback.at_min and feedback.at_max must be distinct readings in 0..1023, got {} and {}",
+                    f.at_min, f.at_max
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The channel's angle Σ wᵢ qᵢ + offset (rad) that a feedback reading (0–1023) says, by the
+    /// calibration line through (at_min, min) and (at_max, max); `None` without feedback.
+    pub fn angle_of_reading(&self, reading: f64) -> Option<f64> {
+        let f = self.feedback.as_ref()?;
+        let p = self.min + (reading - f.at_min) / (f.at_max - f.at_min) * (self.max - self.min);
+        let angle = (p - self.neutral) / (self.direction * self.gain);
+        angle.is_finite().then_some(angle)
+    }
+
+    /// The reading a feedback potentiometer gives with the servo at `pulse` (what an emulated
+    /// board answers), 0 to 1023.
+    pub fn reading_of_pulse(&self, pulse: f64) -> Option<f64> {
+        let f = self.feedback.as_ref()?;
+        let r = f.at_min + (pulse - self.min) / (self.max - self.min) * (f.at_max - f.at_min);
+        Some(r.round().clamp(0.0, 1023.0))
     }
 
     /// The clamped pulse (µs) for joint angles `q`; `None` if anything is not finite.
@@ -181,7 +230,42 @@ mod tests {
             rate_limit: Some(1000.0),
             speed: None,
             acceleration: None,
+            feedback: None,
         }
+    }
+
+    #[test]
+    fn feedback_readings_invert_the_pulse() {
+        let m = ChannelMap {
+            feedback: Some(Feedback {
+                input: 6,
+                at_min: 900.0,
+                at_max: 100.0,
+            }),
+            direction: -1.0,
+            ..map()
+        };
+        m.validate(2).unwrap();
+        let q = [0.2, 0.4];
+        let p = m.pulse(&q).unwrap(); // 1250 µs (direction −1)
+        let r = m.reading_of_pulse(p).unwrap();
+        assert_eq!(r, 700.0, "900 + (1250 − 1000)/1000 · (100 − 900)");
+        // The angle the reading says is the channel's angle Σ wq + offset = 0.5 rad.
+        assert!((m.angle_of_reading(r).unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(map().angle_of_reading(500.0), None);
+        let bad = ChannelMap {
+            feedback: Some(Feedback {
+                input: 12,
+                at_min: 0.0,
+                at_max: 1000.0,
+            }),
+            ..map()
+        };
+        assert!(bad
+            .validate(2)
+            .unwrap_err()
+            .to_string()
+            .contains("analog input"));
     }
 
     #[test]

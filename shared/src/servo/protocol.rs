@@ -42,6 +42,16 @@ pub fn maestro_set_acceleration(channel: u8, accel: u16) -> [u8; 4] {
     ]
 }
 
+/// Maestro Get Position request for `channel` (compact protocol `0x90, channel`); the answer is
+/// two bytes, little-endian. On a channel configured as an input, the value is the voltage
+/// measured: 0 to 1023 for 0 to 5 V on the analog inputs (channels 0–11).
+pub fn maestro_get_position(channel: u8) -> [u8; 2] {
+    [0x90, channel & 0x7F]
+}
+
+/// Highest Maestro input channel that reads an analog voltage.
+pub const MAESTRO_ANALOG_INPUTS: u8 = 11;
+
 /// Maestro Get Errors request.
 pub const MAESTRO_GET_ERRORS: [u8; 1] = [0xA1];
 
@@ -148,6 +158,10 @@ pub enum BoardCommand {
         value: u16,
     },
     GetErrors,
+    /// Maestro Get Position of a channel.
+    GetPosition {
+        channel: u8,
+    },
     /// SSC-32 group move: pulses in µs, optional time.
     Group {
         moves: Vec<(u8, u16)>,
@@ -178,6 +192,7 @@ impl MaestroDecoder {
             self.buf.push(b);
             let need = match self.buf[0] {
                 0x84 | 0x87 | 0x89 => 4,
+                0x90 => 2,
                 0xA1 => 1,
                 _ => {
                     junk.append(&mut self.buf);
@@ -186,10 +201,10 @@ impl MaestroDecoder {
             };
             if self.buf.len() == need {
                 let cmd = self.buf[0];
-                let (ch, v) = if need == 4 {
-                    (self.buf[1], self.buf[2] as u16 | (self.buf[3] as u16) << 7)
-                } else {
-                    (0, 0)
+                let (ch, v) = match need {
+                    4 => (self.buf[1], self.buf[2] as u16 | (self.buf[3] as u16) << 7),
+                    2 => (self.buf[1], 0),
+                    _ => (0, 0),
                 };
                 out.push(match cmd {
                     0x84 => BoardCommand::SetTarget {
@@ -204,6 +219,7 @@ impl MaestroDecoder {
                         channel: ch,
                         value: v,
                     },
+                    0x90 => BoardCommand::GetPosition { channel: ch },
                     _ => BoardCommand::GetErrors,
                 });
                 self.buf.clear();
@@ -265,6 +281,18 @@ mod tests {
         );
         assert_eq!(maestro_set_speed(2, 140), [0x87, 0x02, 0x0C, 0x01]);
         assert_eq!(maestro_set_acceleration(3, 4), [0x89, 0x03, 0x04, 0x00]);
+    }
+
+    #[test]
+    fn maestro_get_position_bytes() {
+        // User's guide: "Get Position, compact protocol: 0x90, channel number".
+        assert_eq!(maestro_get_position(6), [0x90, 0x06]);
+        let mut d = MaestroDecoder::default();
+        let (cmds, junk) = d.feed(&[0x90, 0x06, 0x90]);
+        assert_eq!(cmds, vec![BoardCommand::GetPosition { channel: 6 }]);
+        assert!(junk.is_empty());
+        let (cmds, _) = d.feed(&[0x0B]);
+        assert_eq!(cmds, vec![BoardCommand::GetPosition { channel: 11 }]);
     }
 
     #[test]
