@@ -113,6 +113,25 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         cfg.prefix = p.clone();
         cfg.source.ipc.prefix = Some(p.clone());
     }
+    // A run that cannot start leaves no directory behind: the port first.
+    let port = match (args.emulated_board, &args.port, &cfg.servo.port) {
+        (true, _, _) => None,
+        (false, Some(p), _) | (false, None, Some(p)) => {
+            if !Path::new(p).exists() {
+                return Err(usage(anyhow!(
+                    "serial port {p} does not exist (is the board connected and powered? set servo.port in {} or pass --port)",
+                    args.config.display()
+                )));
+            }
+            Some(p.clone())
+        }
+        (false, None, None) => {
+            return Err(usage(anyhow!(
+                "{}: servo.port: no serial port; set it, pass --port, or use --emulated-board",
+                args.config.display()
+            )))
+        }
+    };
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", cfg.name, crate::timestamp::now_utc()))
     });
@@ -125,16 +144,9 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     } else {
         None
     };
-    let port = match (&emulated, &args.port, &cfg.servo.port) {
-        (Some(b), _, _) => b.link.display().to_string(),
-        (None, Some(p), _) | (None, None, Some(p)) => p.clone(),
-        (None, None, None) => {
-            return Err(usage(anyhow!(
-                "{}: servo.port: no serial port; set it, pass --port, or use --emulated-board",
-                args.config.display()
-            )))
-        }
-    };
+    let port = emulated
+        .as_ref()
+        .map_or(port.unwrap_or_default(), |b| b.link.display().to_string());
     let result =
         crate::sim_cmd::processes_with(&cfg, &out, "servo-bridge", &["--port".to_string(), port]);
     if let Some(b) = &emulated {

@@ -412,7 +412,13 @@ pub fn processes_with(
             if !last_words.is_empty() {
                 msg += &format!("\n{name}'s last words:\n  {}", last_words.join("\n  "));
             }
-            Err(runtime(anyhow!(msg)))
+            // A child that refused its configuration (exit 2, e.g. a serial port that does not
+            // open) makes the run a configuration error too.
+            if status.code() == Some(2) {
+                Err(usage(anyhow!(msg)))
+            } else {
+                Err(runtime(anyhow!(msg)))
+            }
         }
         End::Stalled(s) => Err(runtime(anyhow!(
             "the run stalled: no sample for {s:.1} s; stopped the process set"

@@ -431,13 +431,41 @@ fn a_missing_port_is_exit_2_naming_it() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("/dev/ttyNOPE42"), "{err}");
+    // Through `hand run`: no port configured, or one that does not exist, is exit 2 before
+    // anything starts, and leaves no run directory behind.
     let o = Command::new(bin("hand"))
-        .current_dir(root())
+        .current_dir(&dir)
         .args(["run", "--config", &cfg])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("servo.port"));
+    let o = Command::new(bin("hand"))
+        .current_dir(&dir)
+        .args(["run", "--config", &cfg, "--port", "/dev/ttyNOPE42"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/dev/ttyNOPE42"));
+    assert!(
+        !dir.join("runs").exists(),
+        "a run that cannot start writes nothing"
+    );
+    // A port that exists but is no serial port: the bridge refuses it (exit 2), and so does
+    // `hand run`, naming it in the bridge's last words.
+    let not_serial = dir.join("not-a-tty");
+    std::fs::write(&not_serial, b"").unwrap();
+    let o = Command::new(bin("hand"))
+        .current_dir(&dir)
+        .args(["run", "--config", &cfg, "--prefix"])
+        .arg(format!("noport-{}", std::process::id()))
+        .arg("--port")
+        .arg(&not_serial)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("not-a-tty"), "{err}");
     let o = Command::new(bin("hand"))
         .args([
             "servo",
