@@ -132,9 +132,9 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Subscribe before the process set starts, so nothing is missed; `frames`: the servo
-    /// bridge's frames too (expected over `seconds`).
-    pub fn open(bus: &Bus, periods: usize, frames: Option<f64>) -> Result<Self> {
+    /// Subscribe before the process set starts, so nothing is missed; with `frames` (runs with
+    /// the servo bridge: about how many frames it will write) the bridge's frames too.
+    pub fn open(bus: &Bus, periods: usize, frames: Option<usize>) -> Result<Self> {
         let (node, _) = ipc::node("hand-recorder")?;
         let refs = Inlet::open(&node, bus, Stream::Reference, RECORD_BUFFER)?;
         let states = Inlet::open(&node, bus, Stream::State, RECORD_BUFFER)?;
@@ -152,7 +152,7 @@ impl Recorder {
             ref_rows: Vec::with_capacity(periods),
             state_rows: Vec::with_capacity(periods),
             cmd_rows: Vec::with_capacity(periods),
-            servo_rows: Vec::with_capacity(frames.map_or(0, |f| f.ceil() as usize + 16)),
+            servo_rows: Vec::with_capacity(frames.map_or(0, |f| f + 16)),
             cmd_published: vec![0; periods],
             stages: stages(),
         })
@@ -282,24 +282,21 @@ impl Recorder {
         if self.servo.is_none() {
             return Ok(());
         }
-        let channels: Vec<u32> = self.servo_rows.first().map_or(Vec::new(), |r| {
-            r.s.channel[..(r.s.channels as usize).min(shared::msg::MAX_CHANNELS)].to_vec()
-        });
-        let head = [
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "frame",
-            "k",
-            "output",
-            "write_started_ns",
-            "write_done_ns",
-            "serial_failures",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain(channels.iter().map(|c| format!("ch{c}_us")))
-        .collect();
+        let channels: &[u32] = self.servo_rows.first().map_or(&[], |r| r.s.used_channels());
+        let head = header(
+            &[
+                "seq",
+                "published_ns",
+                "recorded_ns",
+                "frame",
+                "k",
+                "output",
+                "write_started_ns",
+                "write_done_ns",
+                "serial_failures",
+            ],
+            channels.iter().map(|c| format!("ch{c}_us")),
+        );
         write_csv(
             &dir.join("servo.csv"),
             head,
@@ -325,11 +322,7 @@ impl Recorder {
                         .iter()
                         .map(u64::to_string),
                 )
-                .chain(
-                    s.pulse_us[..(s.channels as usize).min(shared::msg::MAX_CHANNELS)]
-                        .iter()
-                        .map(|p| p.to_string()),
-                )
+                .chain(s.used_pulses().iter().map(|p| p.to_string()))
                 .collect()
             }),
         )
@@ -393,13 +386,7 @@ impl Recorder {
     pub fn write_streams(&self, dir: &Path, n: usize) -> Result<()> {
         let cols = |p: &'static str| (1..=n).map(move |j| format!("{p}{j}"));
         let f = |v: &f64| v.to_string();
-        let head = |fixed: &[&str], per_joint: Vec<String>| -> Vec<String> {
-            fixed
-                .iter()
-                .map(|s| s.to_string())
-                .chain(per_joint)
-                .collect()
-        };
+        let head = |fixed: &[&str], per_joint: Vec<String>| header(fixed, per_joint);
         write_csv(
             &dir.join("reference.csv"),
             head(
@@ -516,6 +503,11 @@ impl Recorder {
             }),
         )
     }
+}
+
+/// A CSV header: the fixed columns, then the per-joint or per-channel ones.
+fn header(fixed: &[&str], more: impl IntoIterator<Item = String>) -> Vec<String> {
+    fixed.iter().map(|s| s.to_string()).chain(more).collect()
 }
 
 /// One CSV file: a header and rows of fields.

@@ -269,7 +269,8 @@ pub fn processes_with(
     };
     let periods = cfg.steps() + 1;
     // With the servo bridge, its frames too (about duration × frame rate of them).
-    let frames = (plant == "servo-bridge").then_some(cfg.duration * cfg.servo.frame_rate);
+    let frames =
+        (plant == "servo-bridge").then_some((cfg.duration * cfg.servo.frame_rate).ceil() as usize);
     let mut recorder = Recorder::open(&bus, periods, frames).map_err(runtime)?;
     install_handler()?;
     let common = vec![

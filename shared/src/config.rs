@@ -114,6 +114,8 @@ pub struct ServoSettings {
 pub struct FeedbackSolve {
     /// Indices into the channel table of the channels with feedback, in order.
     pub channels: Vec<usize>,
+    /// Their Maestro input channels, in the same order (what the bridge reads).
+    pub inputs: Vec<u8>,
     /// One row per joint, one column per feedback channel.
     pub pinv: Vec<Vec<f64>>,
 }
@@ -144,8 +146,13 @@ fn feedback_solve(channels: &[ChannelMap], joints: usize) -> Result<Option<Feedb
         .try_inverse()
         .ok_or_else(|| "the feedback channels' weights are singular".to_string())?;
     let pinv = inv * w.transpose();
+    let inputs = idx
+        .iter()
+        .filter_map(|&i| channels[i].feedback.as_ref().map(|f| f.input))
+        .collect();
     Ok(Some(FeedbackSolve {
         channels: idx,
+        inputs,
         pinv: (0..joints)
             .map(|j| pinv.row(j).iter().copied().collect())
             .collect(),

@@ -156,6 +156,20 @@ pub struct ServoSample {
     pub serial_failures: u64,
 }
 
+impl ServoSample {
+    fn used(&self) -> usize {
+        (self.channels as usize).min(MAX_CHANNELS)
+    }
+    /// The channel numbers in use.
+    pub fn used_channels(&self) -> &[u32] {
+        &self.channel[..self.used()]
+    }
+    /// Their pulses (µs).
+    pub fn used_pulses(&self) -> &[f64] {
+        &self.pulse_us[..self.used()]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

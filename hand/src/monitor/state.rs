@@ -145,13 +145,12 @@ impl MonitorState {
         v.frames = s.frame + 1;
         v.output = s.output;
         v.serial_failures = s.serial_failures;
-        let n = (s.channels as usize).min(shared::msg::MAX_CHANNELS);
         v.pulses.clear();
         v.pulses.extend(
-            s.channel[..n]
+            s.used_channels()
                 .iter()
                 .copied()
-                .zip(s.pulse_us[..n].iter().copied()),
+                .zip(s.used_pulses().iter().copied()),
         );
         if s.write_done_ns != 0 && s.write_done_ns >= s.write_started_ns {
             v.write_us = Some((s.write_done_ns - s.write_started_ns) as f64 / 1e3);

@@ -41,30 +41,24 @@ fn safe_pulses(cfg: &Config, last: &[Option<f64>], out: Output, pulses: &mut Vec
     }));
 }
 
-/// The frames the bridge wrote, on the `servo` stream.
-struct FrameLog {
-    outlet: ipc::Outlet<ServoSample>,
-}
-
-impl FrameLog {
-    fn publish(&mut self, w: &Written) -> Result<(), ipc::IpcError> {
-        let f = &w.frame;
-        let (started, done) = w.stamps.unwrap_or((0, 0));
-        self.outlet.publish(|s| {
-            s.frame = f.frame;
-            s.k = f.k;
-            s.channels = f.channels.min(MAX_CHANNELS) as u32;
-            s.output = f.output;
-            for (i, (ch, p)) in f.pulses().iter().enumerate() {
-                s.channel[i] = *ch as u32;
-                s.pulse_us[i] = *p;
-            }
-            s.write_started_ns = started;
-            s.write_done_ns = done;
-            s.serial_failures = w.failures;
-        })?;
-        Ok(())
-    }
+/// Publish what became of a frame on the `servo` stream.
+fn publish_frame(outlet: &mut ipc::Outlet<ServoSample>, w: &Written) -> Result<(), ipc::IpcError> {
+    let f = &w.frame;
+    let (started, done) = w.stamps.unwrap_or((0, 0));
+    outlet.publish(|s| {
+        s.frame = f.frame;
+        s.k = f.k;
+        s.channels = f.pulses().len() as u32;
+        s.output = f.output;
+        for (i, (ch, p)) in f.pulses().iter().enumerate() {
+            s.channel[i] = *ch as u32;
+            s.pulse_us[i] = *p;
+        }
+        s.write_started_ns = started;
+        s.write_done_ns = done;
+        s.serial_failures = w.failures;
+    })?;
+    Ok(())
 }
 
 /// Run the bridge on `port` (the configuration's `servo.port` when `None`).
@@ -106,9 +100,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     };
     let (node, cleaned) = ipc::node("servo-bridge")?;
     let mut side = PlantSide::open(&node, &bus, &cfg, source::ESTIMATED, stop)?;
-    let mut frames = FrameLog {
-        outlet: ipc::Outlet::open(&node, &bus, ipc::Stream::Servo)?,
-    };
+    let mut frames = ipc::Outlet::<ServoSample>::open(&node, &bus, ipc::Stream::Servo)?;
     eprintln!(
         "servo-bridge: {:?} board on {path}, {} channels at {} Hz, {} mode; reclaimed {cleaned} dead node(s)",
         cfg.servo.board,
@@ -116,25 +108,12 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
         cfg.servo.frame_rate,
         cfg.mode.name()
     );
-    let line = Line {
-        path: path.clone(),
-        channels: cfg.servo.channels.clone(),
-        errors: start_errors,
-        needs_config: false,
-        kind: cfg.servo.board,
-        baud: cfg.servo.baud,
-        board: Some(board),
-        retry_at: 0,
-        backoff_ns: 100_000_000,
-        failures: 0,
-        inputs: cfg.servo.feedback.as_ref().map_or(Vec::new(), |f| {
-            f.channels
-                .iter()
-                .filter_map(|&i| cfg.servo.channels[i].feedback.as_ref().map(|fb| fb.input))
-                .collect()
-        }),
-        silent_inputs: false,
-    };
+    let inputs = cfg
+        .servo
+        .feedback
+        .as_ref()
+        .map_or(Vec::new(), |f| f.inputs.clone());
+    let line = Line::new(&cfg.servo, &path, Some(board), start_errors, inputs);
     let mut serial = SerialLine::start(line).map_err(|e| {
         ProcError::Runtime(format!("servo-bridge: cannot start the serial thread: {e}"))
     })?;
@@ -211,7 +190,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
                 }
             }
             while let Some(w) = serial.take() {
-                frames.publish(&w)?;
+                publish_frame(&mut frames, &w)?;
                 if let (Some(r), Some(fs)) = (&w.readings, &cfg.servo.feedback) {
                     if measure(&cfg.servo.channels, fs, r, &mut twin.q[..n]) {
                         // The next state carries the measured angles.
@@ -275,7 +254,7 @@ pub fn run_on(args: &ProcArgs, port: Option<&str>, stop: &AtomicBool) -> Result<
     serial.post(frame(twin_k, Output::Silent, &pulses));
     let line = serial.finish();
     while let Some(w) = serial.take() {
-        let _ = frames.publish(&w);
+        let _ = publish_frame(&mut frames, &w);
     }
     eprintln!(
         "servo-bridge: stopped with outputs {}: {} states sent ({measured} measured), {} commands received, {} lost, {} bad commands, {} serial failures, {} frames dropped",

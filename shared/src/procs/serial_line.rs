@@ -156,25 +156,50 @@ fn serve(mut line: Line, mut frames: Consumer<Frame>, mut results: Producer<Writ
 
 /// The serial side: the board when it is up, the retry schedule when it is not.
 pub(crate) struct Line {
-    pub(crate) path: String,
-    pub(crate) channels: Vec<crate::servo::mapping::ChannelMap>,
+    path: String,
+    channels: Vec<crate::servo::mapping::ChannelMap>,
     /// The error bits last reported (reported again only when they change).
-    pub(crate) errors: crate::servo::protocol::MaestroErrors,
+    errors: crate::servo::protocol::MaestroErrors,
     /// Speed/acceleration to be sent again (after a reconnection).
-    pub(crate) needs_config: bool,
-    pub(crate) kind: crate::servo::emulator::BoardKind,
-    pub(crate) baud: u32,
-    pub(crate) board: Option<Board>,
-    pub(crate) retry_at: u64,
-    pub(crate) backoff_ns: u64,
+    needs_config: bool,
+    kind: crate::servo::emulator::BoardKind,
+    baud: u32,
+    board: Option<Board>,
+    retry_at: u64,
+    backoff_ns: u64,
     pub(crate) failures: u64,
     /// Maestro input channels read for feedback after every frame (empty: none).
-    pub(crate) inputs: Vec<u8>,
+    inputs: Vec<u8>,
     /// The board has failed to answer Get Position (reported once).
-    pub(crate) silent_inputs: bool,
+    silent_inputs: bool,
 }
 
 impl Line {
+    /// The line to the board of `servo` on `path`, open (`board`) or to be opened; `errors`
+    /// the board's error bits already reported; `inputs` the feedback inputs to read.
+    pub(crate) fn new(
+        servo: &crate::config::ServoSettings,
+        path: &str,
+        board: Option<Board>,
+        errors: crate::servo::protocol::MaestroErrors,
+        inputs: Vec<u8>,
+    ) -> Self {
+        Line {
+            path: path.to_string(),
+            channels: servo.channels.clone(),
+            errors,
+            needs_config: false,
+            kind: servo.board,
+            baud: servo.baud,
+            board,
+            retry_at: 0,
+            backoff_ns: 100_000_000,
+            failures: 0,
+            inputs,
+            silent_inputs: false,
+        }
+    }
+
     /// Get Position of the feedback inputs; a board that does not answer is reported once and
     /// a port error is a serial failure like a failed write.
     fn read_inputs(&mut self) -> Option<[u16; MAX_CHANNELS]> {
@@ -294,20 +319,16 @@ mod tests {
     }
 
     fn line(board: Option<Board>, path: &str) -> Line {
-        Line {
-            path: path.into(),
-            channels: Vec::new(),
-            errors: Default::default(),
-            needs_config: false,
-            kind: BoardKind::Maestro,
-            baud: 115_200,
-            board,
-            retry_at: u64::MAX,
-            backoff_ns: 100_000_000,
-            failures: 0,
-            inputs: Vec::new(),
-            silent_inputs: false,
-        }
+        let cfg = crate::config::parse(
+            "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n",
+            std::path::Path::new("t.toml"),
+            "t",
+        )
+        .unwrap();
+        let mut l = Line::new(&cfg.servo, path, board, Default::default(), Vec::new());
+        // A port that is down stays down.
+        l.retry_at = u64::MAX;
+        l
     }
 
     fn results(s: &mut SerialLine) -> Vec<Written> {

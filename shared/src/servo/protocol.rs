@@ -116,15 +116,9 @@ impl std::fmt::Display for MaestroErrors {
     }
 }
 
-/// SSC-32 group move: every `(channel, µs)` moves together in `time_ms` (none: as fast as
-/// possible). Pulses are whole microseconds.
-pub fn ssc32_group(moves: &[(u8, u16)], time_ms: Option<u32>) -> String {
-    let mut buf = Vec::with_capacity(12 * moves.len() + 8);
-    ssc32_group_into(&mut buf, moves.iter().copied(), time_ms);
-    String::from_utf8_lossy(&buf).into_owned()
-}
-
-/// [`ssc32_group`] appended to `buf` (no allocation while `buf` has room: the bridge's frames).
+/// SSC-32 group move, appended to `buf`: every `(channel, µs)` moves together in `time_ms`
+/// (none: as fast as possible); pulses are whole microseconds. No allocation while `buf` has
+/// room (the bridge's frames).
 pub fn ssc32_group_into(
     buf: &mut Vec<u8>,
     moves: impl Iterator<Item = (u8, u16)>,
@@ -340,6 +334,12 @@ mod tests {
             "serial signal error, serial timeout"
         );
         assert_eq!(MaestroErrors(0x0400).to_string(), "unknown bits 0x400");
+    }
+
+    fn ssc32_group(moves: &[(u8, u16)], time_ms: Option<u32>) -> String {
+        let mut buf = Vec::new();
+        ssc32_group_into(&mut buf, moves.iter().copied(), time_ms);
+        String::from_utf8(buf).unwrap()
     }
 
     #[test]
