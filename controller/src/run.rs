@@ -1,6 +1,7 @@
 //! controller's loop: on every reference sample, one [`Controller`] step at the newest state,
 //! published as a command with what it answers and the step's diagnostics.
 
+use shared::notice::{self, Arg, Notice};
 use std::sync::atomic::AtomicBool;
 
 use shared::check::{self, Limits, Rejections};
@@ -53,10 +54,10 @@ impl Ports {
             }
             Err(f) => {
                 if self.references_rejected.add(f) {
-                    tracing::warn!(
+                    notice::post(Notice::warn(
                         "a reference sample was rejected: {} (first of its kind; it is not answered)",
-                        f.describe()
-                    );
+                        &[Arg::Fault(f)],
+                    ));
                 }
                 Ok(None)
             }
@@ -80,7 +81,10 @@ impl Ports {
             }
             Err(f) => {
                 if self.states_rejected.add(f) {
-                    tracing::warn!("a state sample was rejected: {} (first of its kind; the last good state stays in use)", f.describe());
+                    notice::post(Notice::warn(
+                        "a state sample was rejected: {} (first of its kind; the last good state stays in use)",
+                        &[Arg::Fault(f)],
+                    ));
                 }
             }
         }
@@ -138,6 +142,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let mut misses = 0u64;
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
+    shared::process::sd::ready("controller");
     let guard = LoopGuard::enter();
     let finished = run_loop(&cfg, &mut controller, &mut ports, &mut misses, stop)?;
     drop(guard);
@@ -253,7 +258,16 @@ fn note_failure(ports: &mut Ports, controller: &Controller, out: &Stepped, t: f6
             ports.references_rejected.add(*fault);
         }
         if controller.failures == 1 {
-            tracing::warn!("step failed at t = {} s: {e} (holding the last torques)", t);
+            notice::post(match e {
+                crate::StepError::Input { what, fault } => Notice::warn(
+                    "step failed at t = {} s: the {} has {} (holding the last torques)",
+                    &[Arg::Num(t), Arg::Str(what), Arg::Fault(*fault)],
+                ),
+                crate::StepError::Sdre(s) => Notice::warn(
+                    "step failed at t = {} s: {} (holding the last torques)",
+                    &[Arg::Num(t), Arg::Sdre(*s)],
+                ),
+            });
         }
     }
 }

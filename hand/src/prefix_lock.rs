@@ -6,7 +6,6 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, Write};
-use std::os::fd::AsRawFd;
 use std::path::PathBuf;
 
 use anyhow::{anyhow, Context, Result};
@@ -28,8 +27,8 @@ fn lock_dir() -> PathBuf {
 
 /// Whether a PID names a live process.
 fn alive(pid: i32) -> bool {
-    // SAFETY: kill with signal 0 only checks that the process exists.
-    pid > 0 && unsafe { libc::kill(pid, 0) } == 0
+    // Signal "none" only checks that the process exists.
+    pid > 0 && nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None).is_ok()
 }
 
 /// Take the prefix, or say who holds it. `Err` carries a message for the operator.
@@ -45,9 +44,17 @@ pub fn take(prefix: &str) -> Result<PrefixLock> {
     let mut before = String::new();
     let _ = file.read_to_string(&mut before);
     let holder: Option<i32> = before.trim().parse().ok();
-    // SAFETY: flock on a descriptor this function owns.
-    let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-    if r != 0 {
+    let locked = match file.try_lock() {
+        Ok(()) => true,
+        Err(std::fs::TryLockError::WouldBlock) => false,
+        Err(std::fs::TryLockError::Error(e)) => {
+            return Err(anyhow!(
+                "cannot lock the prefix lock {}: {e}",
+                path.display()
+            ))
+        }
+    };
+    if !locked {
         let who = holder.map_or("another hand".to_string(), |p| format!("hand (PID {p})"));
         return Err(anyhow!(
             "prefix `{prefix}` is in use by {who}, lock {}; stop that set or choose another prefix (--prefix or ipc.prefix)",

@@ -76,6 +76,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
         finger: args.finger.clone(),
         lossless: false,
         max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
+        shape: None,
     };
     install_handler()?;
     let joints = first_state(&bus, args.wait)?;

@@ -6,10 +6,10 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use ::csv::StringRecord;
 use anyhow::{Context, Result};
 
 use crate::inprocess::Row;
@@ -33,28 +33,30 @@ pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
 /// Periods a partial period waits for its other parts before it counts as missing.
 const JOIN_WINDOW: u64 = 1024;
 
-/// A CSV file written line by line through a buffer.
+/// A CSV file written record by record (the `csv` crate, through its 64 KiB buffer).
 pub struct Lines {
     path: PathBuf,
-    w: BufWriter<File>,
+    w: ::csv::Writer<File>,
 }
 
 impl Lines {
-    pub fn create(path: &Path, header: &str) -> Result<Self> {
+    pub fn create(path: &Path, header: &StringRecord) -> Result<Self> {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut l = Lines {
             path: path.to_path_buf(),
-            w: BufWriter::with_capacity(1 << 16, file),
+            w: ::csv::WriterBuilder::new()
+                .buffer_capacity(1 << 16)
+                .flexible(false)
+                .from_writer(file),
         };
-        l.line(header.to_string())?;
+        l.line(header.clone())?;
         Ok(l)
     }
 
-    /// Append one line (one write, so the buffer only ever holds whole lines).
-    pub fn line(&mut self, mut text: String) -> Result<()> {
-        text.push('\n');
+    /// Append one record (as many fields as the header: the writer refuses another count).
+    pub fn line(&mut self, rec: StringRecord) -> Result<()> {
         self.w
-            .write_all(text.as_bytes())
+            .write_record(&rec)
             .with_context(|| format!("writing {}", self.path.display()))
     }
 
@@ -66,14 +68,14 @@ impl Lines {
 }
 
 /// The trajectory header: `k,t,q1..qn,qd1..qdn,z1..zn,zd1..zdn,tau1..taun`.
-pub fn trajectory_header(n: usize) -> String {
-    let mut cols = vec!["k".to_string(), "t".to_string()];
+pub fn trajectory_header(n: usize) -> StringRecord {
+    let mut cols = StringRecord::from(vec!["k", "t"]);
     for prefix in ["q", "qd", "z", "zd", "tau"] {
         for j in 1..=n {
-            cols.push(format!("{prefix}{j}"));
+            cols.push_field(&format!("{prefix}{j}"));
         }
     }
-    cols.join(",")
+    cols
 }
 
 /// `trajectory.csv` (`k,t,q1..qn,qd1..qdn,z1..zn,zd1..zdn,tau1..taun`, SI units) and the
@@ -96,7 +98,7 @@ impl Trajectory {
     }
 
     pub fn push(&mut self, r: &Row) -> Result<()> {
-        let mut line = format!("{},{}", r.k, r.t);
+        let mut line = csv::join(&[&r.k, &r.t]);
         for arr in [&r.q, &r.qd, &r.z, &r.zd, &r.tau] {
             csv::floats(&mut line, &arr[..self.n]);
         }

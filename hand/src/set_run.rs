@@ -7,7 +7,7 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context};
-use shared::config::{Config, ConfigFile, Hand, Mode};
+use shared::config::{Config, ConfigFile, Hand};
 use shared::ipc::Bus;
 use shared::process::{ProcArgs, ProcessKind};
 
@@ -184,12 +184,7 @@ fn open_recorders(hand: &Hand, out: &Path, servo: bool) -> Result<Vec<Recorder>,
 }
 
 fn bus_of(cfg: &Config) -> Bus {
-    Bus {
-        prefix: cfg.prefix.clone(),
-        finger: cfg.finger_name.clone(),
-        lossless: cfg.mode == Mode::Lockstep,
-        max_subscribers: cfg.max_subscribers,
-    }
+    Bus::of(cfg)
 }
 
 /// Take what every recorder has pending (the first waits up to `timeout` for a command).

@@ -1,7 +1,11 @@
 //! The per-stream CSV files of a process run: every sample with its stamps (`reference.csv`,
 //! `state.csv`, `command.csv`, and with the servo bridge `servo.csv`), as a header and one line
-//! per sample. The fields are numbers and names (no quoting needed); a line is written whole,
-//! so a file cut short by a kill ends at a line boundary or with one partial last line.
+//! per sample, written with the `csv` crate. Every column holds one type in every row (integers,
+//! floats or names; no empty cells), so `pandas.read_csv` gives each its dtype without
+//! surprises. A file cut short by a kill ends with at most one partial last line.
+
+use csv::StringRecord;
+use shared::model::MAX_JOINTS;
 
 use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
 
@@ -10,39 +14,39 @@ fn cols(p: &'static str, n: usize) -> impl Iterator<Item = String> {
     (1..=n).map(move |j| format!("{p}{j}"))
 }
 
-/// Append `,v` for every value (shortest round-trip decimal floats).
-pub fn floats(line: &mut String, v: &[f64]) {
-    use std::fmt::Write;
+/// Append every value as a field (shortest round-trip decimal floats).
+pub fn floats(rec: &mut StringRecord, v: &[f64]) {
+    let mut buf = String::with_capacity(24);
     for x in v {
-        let _ = write!(line, ",{x}");
+        field(rec, &mut buf, x);
     }
 }
 
-/// The fields joined by commas.
-fn join(fields: &[&dyn std::fmt::Display]) -> String {
+/// Append `v` as a field, formatted into the scratch `buf`.
+fn field(rec: &mut StringRecord, buf: &mut String, v: &dyn std::fmt::Display) {
     use std::fmt::Write;
-    let mut s = String::with_capacity(256);
-    for (i, f) in fields.iter().enumerate() {
-        if i > 0 {
-            s.push(',');
-        }
-        let _ = write!(s, "{f}");
+    buf.clear();
+    let _ = write!(buf, "{v}");
+    rec.push_field(buf);
+}
+
+/// A record of the fields.
+pub fn join(fields: &[&dyn std::fmt::Display]) -> StringRecord {
+    let mut rec = StringRecord::with_capacity(512, fields.len() + 3 * MAX_JOINTS);
+    let mut buf = String::with_capacity(24);
+    for f in fields {
+        field(&mut rec, &mut buf, *f);
     }
-    s
+    rec
 }
 
 /// A CSV header: the fixed columns, then the per-joint or per-channel ones.
-fn header(fixed: &[&str], more: impl IntoIterator<Item = String>) -> String {
-    fixed
-        .iter()
-        .map(|s| s.to_string())
-        .chain(more)
-        .collect::<Vec<_>>()
-        .join(",")
+fn header(fixed: &[&str], more: impl IntoIterator<Item = String>) -> StringRecord {
+    fixed.iter().map(|s| s.to_string()).chain(more).collect()
 }
 
 /// `reference.csv`: z(t_k) with its rates, the schedule and the generator's misses.
-pub fn reference_header(n: usize) -> String {
+pub fn reference_header(n: usize) -> StringRecord {
     header(
         &[
             "seq",
@@ -57,7 +61,7 @@ pub fn reference_header(n: usize) -> String {
     )
 }
 
-pub fn reference_line(r: &RefRow, n: usize) -> String {
+pub fn reference_line(r: &RefRow, n: usize) -> StringRecord {
     let mut s = join(&[
         &r.stamp.seq,
         &r.stamp.published_ns,
@@ -73,8 +77,9 @@ pub fn reference_line(r: &RefRow, n: usize) -> String {
     s
 }
 
-/// `state.csv`: x(t_k), where it comes from and what command it answers (empty for x(0)).
-pub fn state_header(n: usize) -> String {
+/// `state.csv`: x(t_k), where it comes from (`simulated`, `estimated`, `measured`) and what
+/// command it answers (-1 for x(0) and a state sent again).
+pub fn state_header(n: usize) -> StringRecord {
     header(
         &[
             "seq",
@@ -92,12 +97,13 @@ pub fn state_header(n: usize) -> String {
     )
 }
 
-pub fn state_line(r: &StateRow, n: usize) -> String {
+pub fn state_line(r: &StateRow, n: usize) -> StringRecord {
     let s = &r.s;
+    // -1: no command (the initial state, or a state sent again), so the column stays integer.
     let cmd_seq = if s.command_seq == u64::MAX {
-        String::new()
+        -1
     } else {
-        s.command_seq.to_string()
+        s.command_seq as i64
     };
     let mut line = join(&[
         &r.stamp.seq,
@@ -105,7 +111,7 @@ pub fn state_line(r: &StateRow, n: usize) -> String {
         &r.received_ns,
         &s.k,
         &s.t,
-        &s.source,
+        &s.source.name(),
         &cmd_seq,
         &s.origin_ns,
         &s.commands_lost,
@@ -117,7 +123,7 @@ pub fn state_line(r: &StateRow, n: usize) -> String {
 }
 
 /// `command.csv`: the torques with what they answer and the step's diagnostics.
-pub fn command_header(n: usize) -> String {
+pub fn command_header(n: usize) -> StringRecord {
     header(
         &[
             "seq",
@@ -143,7 +149,7 @@ pub fn command_header(n: usize) -> String {
     )
 }
 
-pub fn command_line(r: &CmdRow, n: usize) -> String {
+pub fn command_line(r: &CmdRow, n: usize) -> StringRecord {
     let c = &r.c;
     let mut line = join(&[
         &r.stamp.seq,
@@ -170,7 +176,7 @@ pub fn command_line(r: &CmdRow, n: usize) -> String {
 }
 
 /// `servo.csv`: one row per frame the bridge wrote, with the pulse of every channel.
-pub fn servo_header(channels: &[u32]) -> String {
+pub fn servo_header(channels: &[u32]) -> StringRecord {
     header(
         &[
             "seq",
@@ -187,7 +193,7 @@ pub fn servo_header(channels: &[u32]) -> String {
     )
 }
 
-pub fn servo_line(r: &ServoRow) -> String {
+pub fn servo_line(r: &ServoRow) -> StringRecord {
     let s = &r.s;
     let mut line = join(&[
         &r.stamp.seq,
@@ -207,7 +213,6 @@ pub fn servo_line(r: &ServoRow) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::model::MAX_JOINTS;
 
     #[test]
     fn a_line_has_as_many_fields_as_its_header() {
@@ -223,10 +228,10 @@ mod tests {
             zd: [0.2; MAX_JOINTS],
             zdd: [0.3; MAX_JOINTS],
         };
-        let count = |s: &str| s.split(',').count();
+        let count = |s: &StringRecord| s.len();
         assert_eq!(count(&reference_line(&r, n)), count(&reference_header(n)));
         assert_eq!(
-            reference_line(&r, n),
+            reference_line(&r, n).iter().collect::<Vec<_>>().join(","),
             "0,0,1,2,0.5,3,0,0.1,0.1,0.2,0.2,0.3,0.3"
         );
         let st = StateRow {
@@ -235,6 +240,11 @@ mod tests {
             s: shared::msg::blank(),
         };
         assert_eq!(count(&state_line(&st, n)), count(&state_header(n)));
+        let mut initial = st;
+        initial.s.command_seq = u64::MAX;
+        initial.s.source = shared::msg::Source::MEASURED;
+        let line = state_line(&initial, n);
+        assert_eq!((&line[5], &line[6]), ("measured", "-1"));
         let c = CmdRow {
             stamp: Default::default(),
             received_ns: 0,

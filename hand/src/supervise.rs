@@ -10,6 +10,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context, Result};
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
 use shared::process::{ProcArgs, ProcessKind};
 
 const TAIL_LINES: usize = 20;
@@ -74,15 +76,7 @@ pub fn describe(status: &ExitStatus) -> String {
     if let Some(code) = status.code() {
         format!("exited with status {code}")
     } else if let Some(sig) = status.signal() {
-        let name = match sig {
-            libc::SIGKILL => " (SIGKILL)",
-            libc::SIGTERM => " (SIGTERM)",
-            libc::SIGINT => " (SIGINT)",
-            libc::SIGSEGV => " (SIGSEGV)",
-            libc::SIGABRT => " (SIGABRT)",
-            libc::SIGBUS => " (SIGBUS)",
-            _ => "",
-        };
+        let name = Signal::try_from(sig).map_or(String::new(), |s| format!(" ({})", s.as_str()));
         format!("killed by signal {sig}{name}")
     } else {
         "ended".to_string()
@@ -93,15 +87,15 @@ pub fn describe(status: &ExitStatus) -> String {
 /// SIGTERM when `hand` dies (PR_SET_PDEATHSIG), and an immediate exit when its parent is
 /// already gone by the time it starts.
 fn start(name: Member, args: &ProcArgs, path: &std::path::Path) -> Result<Supervised> {
-    // SAFETY: getpid has no preconditions.
-    let parent = unsafe { libc::getpid() };
+    let parent = nix::unistd::getpid();
     let mut cmd = Command::new(path);
     // SAFETY: the closure runs in the child between fork and exec and only makes
     // async-signal-safe calls (prctl, getppid, _exit), allocating nothing.
     unsafe {
         cmd.pre_exec(move || {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong);
-            if libc::getppid() != parent {
+            let _ = nix::sys::prctl::set_pdeathsig(Signal::SIGTERM);
+            if nix::unistd::getppid() != parent {
+                // SAFETY: _exit is async-signal-safe and never returns.
                 libc::_exit(1);
             }
             Ok(())
@@ -222,8 +216,8 @@ impl ProcessSet {
                 if let Ok(Some(st)) = c.child.try_wait() {
                     c.status = Some(st);
                 } else {
-                    // SAFETY: kill(2) on the pid of a child we have not reaped yet.
-                    unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGTERM) };
+                    // The pid of a child we have not reaped yet: it cannot have been reused.
+                    let _ = kill(Pid::from_raw(c.child.id() as i32), Signal::SIGTERM);
                 }
             }
         }

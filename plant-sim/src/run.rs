@@ -71,6 +71,7 @@ fn run_finger(
     let mut absence = Absence::new(cfg);
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
+    shared::process::sd::ready("plant-sim");
     let guard = LoopGuard::enter();
     while next <= last {
         if stopped(stop) {

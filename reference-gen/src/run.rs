@@ -71,6 +71,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     }
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
+    shared::process::sd::ready("reference-gen");
     let guard = LoopGuard::enter();
     let Some(misses) = publish_all(cfg, &mut ports, stop)? else {
         return Ok(());

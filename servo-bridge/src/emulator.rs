@@ -7,11 +7,14 @@
 
 use std::fs::File;
 use std::io::{Read, Write};
-use std::os::fd::{AsRawFd, FromRawFd};
+use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+
+use nix::fcntl::{fcntl, FcntlArg, FdFlag, OFlag};
+use nix::sys::termios;
 
 use crate::protocol::{ssc32_parse, BoardCommand, MaestroDecoder};
 use shared::clock::monotonic_ns;
@@ -54,38 +57,17 @@ pub fn pulse_of(c: &BoardCommand, channel: u8) -> Option<f64> {
 }
 
 fn openpty() -> std::io::Result<(File, PathBuf, File)> {
-    let (mut master, mut slave) = (0, 0);
-    // SAFETY: openpty writes two fresh descriptors into the locals.
-    let r = unsafe {
-        libc::openpty(
-            &mut master,
-            &mut slave,
-            std::ptr::null_mut(),
-            std::ptr::null_mut(),
-            std::ptr::null(),
-        )
-    };
-    if r != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
+    let pty = nix::pty::openpty(None, None)?;
     // Not inherited by the processes we start (the bridge): a child holding the master would keep
     // the line up after the board has dropped off it.
-    // SAFETY: fcntl on the descriptors openpty just gave us.
-    unsafe {
-        libc::fcntl(master, libc::F_SETFD, libc::FD_CLOEXEC);
-        libc::fcntl(slave, libc::F_SETFD, libc::FD_CLOEXEC);
+    for fd in [&pty.master, &pty.slave] {
+        fcntl(fd, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC))?;
     }
-    // SAFETY: the descriptors are ours alone.
-    let (m, s) = unsafe { (File::from_raw_fd(master), File::from_raw_fd(slave)) };
+    let (m, s) = (File::from(pty.master), File::from(pty.slave));
     // Raw mode on the slave side, as a serial line.
-    // SAFETY: tcgetattr/tcsetattr on a descriptor we own.
-    unsafe {
-        let mut t: libc::termios = std::mem::zeroed();
-        if libc::tcgetattr(s.as_raw_fd(), &mut t) == 0 {
-            libc::cfmakeraw(&mut t);
-            libc::tcsetattr(s.as_raw_fd(), libc::TCSANOW, &t);
-        }
-    }
+    let mut t = termios::tcgetattr(&s)?;
+    termios::cfmakeraw(&mut t);
+    termios::tcsetattr(&s, termios::SetArg::TCSANOW, &t)?;
     let path = std::fs::read_link(format!("/proc/self/fd/{}", s.as_raw_fd()))?;
     Ok((m, path, s))
 }
@@ -156,10 +138,9 @@ impl Drop for EmulatedBoard {
 }
 
 fn set_nonblocking(f: &File) {
-    // SAFETY: fcntl on a descriptor we own.
-    unsafe {
-        let fl = libc::fcntl(f.as_raw_fd(), libc::F_GETFL);
-        libc::fcntl(f.as_raw_fd(), libc::F_SETFL, fl | libc::O_NONBLOCK);
+    let flags = fcntl(f, FcntlArg::F_GETFL).map(OFlag::from_bits_truncate);
+    if let Ok(fl) = flags {
+        let _ = fcntl(f, FcntlArg::F_SETFL(fl | OFlag::O_NONBLOCK));
     }
 }
 

@@ -17,6 +17,15 @@ pub enum Output {
 }
 
 impl Output {
+    /// `Track`, `Hold`, `Silent` (as the log says them).
+    pub fn name(self) -> &'static str {
+        match self {
+            Output::Track => "Track",
+            Output::Hold => "Hold",
+            Output::Silent => "Silent",
+        }
+    }
+
     /// The code of this state on the `servo` stream.
     pub fn code(self) -> OutputState {
         match self {

@@ -3,6 +3,7 @@
 //! thread at the servo frame rate and every written frame on the `servo` stream. Every way out
 //! (end, Ctrl-C, SIGTERM, errors) writes the safe state.
 
+use shared::notice::{self, Arg, Notice};
 use std::sync::atomic::AtomicBool;
 
 use shared::clock::monotonic_ns;
@@ -130,6 +131,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let mut hand = HandBridge::new(&configs, monotonic_ns());
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
+    shared::process::sd::ready("servo-bridge");
     let guard = LoopGuard::enter();
     // The loop; whatever way it ends, the safe state is written below.
     let result = run_loop(cfg, &mut hand, &mut sides, &mut serial, stop);
@@ -243,10 +245,10 @@ fn run_loop(
                 let b = &mut hand.fingers[i];
                 if let Err(why) = b.written(&part) {
                     if b.rejected[why.index()] == 1 {
-                        tracing::warn!(
+                        notice::post(Notice::warn(
                             "feedback rejected: {} (first of its kind; the state stays estimated)",
-                            why.describe()
-                        );
+                            &[Arg::Str(why.describe())],
+                        ));
                     }
                 }
             }
@@ -254,11 +256,15 @@ fn run_loop(
         if let Some(frame) = hand.frame(monotonic_ns(), &mut changes) {
             for (i, c) in changes.iter_mut().enumerate() {
                 if let Some((from, to, quiet)) = c.take() {
-                    tracing::warn!(
-                        "finger {}: outputs {from:?} → {to:?} ({:.3} s without a command)",
-                        sides[i].side.states.name(),
-                        quiet as f64 / 1e9
-                    );
+                    notice::post(Notice::warn(
+                        "finger {}: outputs {} → {} ({} s without a command)",
+                        &[
+                            Arg::name(sides[i].side.states.name()),
+                            Arg::Str(from.name()),
+                            Arg::Str(to.name()),
+                            Arg::Num((quiet / 1_000_000) as f64 / 1e3),
+                        ],
+                    ));
                 }
             }
             serial.post(frame);
@@ -291,7 +297,10 @@ fn take_command(
         }
         Commanded::Ignored => {
             if bridge.bad_commands == 1 {
-                tracing::warn!("a command with non-finite torques was ignored (outputs held)");
+                notice::post(Notice::warn(
+                    "a command with non-finite torques was ignored (outputs held)",
+                    &[],
+                ));
             }
         }
     }

@@ -1,6 +1,10 @@
 //! CLOCK_MONOTONIC time and absolute-deadline sleeping for periodic loops (DESIGN.md §8: sleep
 //! to absolute deadlines with clock_nanosleep(TIMER_ABSTIME), never relative to now).
 
+use nix::errno::Errno;
+use nix::sys::time::TimeSpec;
+use nix::time::{clock_gettime, clock_nanosleep, ClockId, ClockNanosleepFlags};
+
 /// Time of period k (computed, never accumulated, so every process agrees bit for bit).
 #[inline]
 pub fn time_of(k: usize, period: f64) -> f64 {
@@ -10,36 +14,26 @@ pub fn time_of(k: usize, period: f64) -> f64 {
 /// CLOCK_MONOTONIC in nanoseconds.
 #[inline]
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec we own.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    // CLOCK_MONOTONIC always exists on Linux (the vDSO answers without a system call); the
+    // zero fallback is never taken.
+    clock_gettime(ClockId::CLOCK_MONOTONIC).map_or(0, |ts| {
+        ts.tv_sec() as u64 * 1_000_000_000 + ts.tv_nsec() as u64
+    })
 }
 
 /// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it has passed).
 pub fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    loop {
-        // SAFETY: clock_nanosleep reads the timespec we own; no remainder is needed with
-        // TIMER_ABSTIME.
-        let r = unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &ts,
-                std::ptr::null_mut(),
-            )
-        };
-        if r != libc::EINTR {
-            return;
-        }
-    }
+    let ts = TimeSpec::new(
+        (deadline_ns / 1_000_000_000) as i64,
+        (deadline_ns % 1_000_000_000) as i64,
+    );
+    // No remainder is needed with TIMER_ABSTIME: a signal only means sleeping again.
+    while clock_nanosleep(
+        ClockId::CLOCK_MONOTONIC,
+        ClockNanosleepFlags::TIMER_ABSTIME,
+        &ts,
+    ) == Err(Errno::EINTR)
+    {}
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@ pub mod ipc;
 pub mod linalg;
 pub mod model;
 pub mod msg;
+pub mod notice;
 pub mod plant;
 pub mod probe;
 pub mod process;

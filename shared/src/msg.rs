@@ -77,6 +77,17 @@ impl Source {
     pub const ESTIMATED: Source = Source(1);
     /// Measured by the servo board.
     pub const MEASURED: Source = Source(2);
+
+    /// `simulated`, `estimated`, `measured` (the `source` column of `state.csv`); `unknown` for
+    /// a value no process sends.
+    pub fn name(self) -> &'static str {
+        match self {
+            Source::SIMULATED => "simulated",
+            Source::ESTIMATED => "estimated",
+            Source::MEASURED => "measured",
+            _ => "unknown",
+        }
+    }
 }
 
 /// The finger's state x(t_k).

@@ -3,6 +3,9 @@
 //! independently; what was granted is read back from the kernel and reported in one line, and a
 //! refusal (no privilege) degrades to normal scheduling with a warning instead of failing.
 
+use nix::sched::{sched_getaffinity, sched_setaffinity, CpuSet};
+use nix::sys::mman::{mlockall, MlockAllFlags};
+use nix::unistd::Pid;
 use serde::{Deserialize, Serialize};
 use thread_priority::{
     set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
@@ -58,31 +61,27 @@ fn errno_text(code: i32) -> String {
 }
 
 fn current_policy() -> (String, bool) {
-    let mut policy = 0;
-    let mut param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: pthread_getschedparam writes into the locals we pass.
-    let r = unsafe { libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param) };
-    if r != 0 {
-        return ("unknown".into(), false);
-    }
-    match policy {
-        libc::SCHED_FIFO => (format!("SCHED_FIFO {}", param.sched_priority), true),
-        libc::SCHED_RR => (format!("SCHED_RR {}", param.sched_priority), false),
-        libc::SCHED_OTHER => ("SCHED_OTHER".into(), false),
-        p => (format!("policy {p}"), false),
+    match thread_priority::unix::thread_schedule_policy_param(thread_native_id()) {
+        Ok((ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo), p)) => {
+            (format!("SCHED_FIFO {}", p.sched_priority), true)
+        }
+        Ok((ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::RoundRobin), p)) => {
+            (format!("SCHED_RR {}", p.sched_priority), false)
+        }
+        Ok((ThreadSchedulePolicy::Normal(p), _)) => {
+            (format!("SCHED_{}", format!("{p:?}").to_uppercase()), false)
+        }
+        Ok((p, _)) => (format!("policy {p:?}"), false),
+        Err(_) => ("unknown".into(), false),
     }
 }
 
 fn current_cpus() -> Vec<usize> {
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity fills it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-            return Vec::new();
-        }
-        (0..libc::CPU_SETSIZE as usize)
-            .filter(|c| libc::CPU_ISSET(*c, &set))
-            .collect()
+    match sched_getaffinity(Pid::from_raw(0)) {
+        Ok(set) => (0..CpuSet::count())
+            .filter(|c| set.is_set(*c).unwrap_or(false))
+            .collect(),
+        Err(_) => Vec::new(),
     }
 }
 
@@ -149,34 +148,24 @@ pub fn apply(process: &str, req: &RtRequest) -> RtOutcome {
     }
     if let Some(cpus) = req.cpus.as_ref().filter(|c| !c.is_empty()) {
         asked.push(format!("CPUs {cpus:?}"));
-        // SAFETY: building a cpu_set_t and passing it to sched_setaffinity for this process.
-        let r = unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            for c in cpus {
-                if *c < libc::CPU_SETSIZE as usize {
-                    libc::CPU_SET(*c, &mut set);
-                }
-            }
-            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
-        };
-        if r != 0 {
-            let code = std::io::Error::last_os_error().raw_os_error().unwrap_or(0);
-            warnings.push(format!("CPUs {cpus:?} not granted ({})", errno_text(code)));
+        let mut set = CpuSet::new();
+        for c in cpus {
+            // A CPU beyond the set's size is left out; the report lists the CPUs granted.
+            let _ = set.set(*c);
+        }
+        if let Err(e) = sched_setaffinity(Pid::from_raw(0), &set) {
+            warnings.push(format!("CPUs {cpus:?} not granted ({})", e.desc()));
         }
     }
     let mut memory_locked = false;
     if req.lock_memory == Some(true) {
         asked.push("mlockall".into());
-        // SAFETY: mlockall has no memory-safety preconditions.
-        let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-        if r == 0 {
-            memory_locked = true;
-        } else {
-            let code = std::io::Error::last_os_error().raw_os_error().unwrap_or(0);
-            warnings.push(format!(
+        match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
+            Ok(()) => memory_locked = true,
+            Err(e) => warnings.push(format!(
                 "mlockall not granted ({}); needs root, CAP_IPC_LOCK or a memlock limit",
-                errno_text(code)
-            ));
+                e.desc()
+            )),
         }
     }
     let (scheduling, fifo_granted) = current_policy();

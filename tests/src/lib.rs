@@ -129,3 +129,50 @@ pub fn assert_finger_alone_equals_the_hand(cfg: &str, finger: &str, hand_run: &P
         "{finger}: the hand's trajectory differs from the finger alone"
     );
 }
+
+/// Every column of a CSV file holds one type in every row, as `pandas.read_csv` would type it:
+/// all integers, or all numbers, or all names; no empty cell (which would make an integer
+/// column float).
+pub fn assert_columns_have_one_type(path: &Path) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    // Per column: 0 integer, 1 float, 2 name; the widest seen so far and whether names mixed.
+    let mut kind = vec![None::<u8>; header.len()];
+    for (i, line) in lines.enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(
+            fields.len(),
+            header.len(),
+            "{}: row {}",
+            path.display(),
+            i + 1
+        );
+        for (c, f) in fields.iter().enumerate() {
+            assert!(
+                !f.is_empty(),
+                "{}: column {} row {} is empty",
+                path.display(),
+                header[c],
+                i + 1
+            );
+            let k = if f.parse::<i64>().is_ok() {
+                0
+            } else if f.parse::<f64>().is_ok() {
+                1
+            } else {
+                2
+            };
+            let was = kind[c].get_or_insert(k);
+            // An integer in a float column is still a float column; a name never mixes.
+            assert!(
+                (*was == 2) == (k == 2),
+                "{}: column {} mixes names and numbers (row {}: {f})",
+                path.display(),
+                header[c],
+                i + 1
+            );
+            *was = (*was).max(k);
+        }
+    }
+}

@@ -108,3 +108,46 @@ fn the_install_script_places_the_binaries_and_the_kit() {
         assert!(dir.join(f).exists(), "{f}");
     }
 }
+
+/// Under systemd (`Type=notify`, `WatchdogSec`) every process says READY=1 once its loop starts
+/// and feeds the watchdog while the loop turns: a datagram socket plays systemd's.
+#[test]
+fn every_process_notifies_systemd_and_feeds_the_watchdog() {
+    use std::os::unix::net::UnixDatagram;
+    let dir = scratch("notify");
+    let sock_path = dir.join("notify.sock");
+    let sock = UnixDatagram::bind(&sock_path).unwrap();
+    sock.set_read_timeout(Some(std::time::Duration::from_millis(200)))
+        .unwrap();
+    let cfg = hand_tests::config_copy(&dir, "thumb-sine-preview", 2.0);
+    let prefix = format!("notify-{}", std::process::id());
+    let mut hand = Command::new(bin("hand"))
+        .args([
+            "sim", "--mode", "realtime", "--prefix", &prefix, "--config", &cfg, "--out",
+        ])
+        .arg(dir.join("run"))
+        .env("NOTIFY_SOCKET", &sock_path)
+        .env("WATCHDOG_USEC", "100000")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut messages = Vec::new();
+    let mut buf = [0u8; 4096];
+    while hand.try_wait().unwrap().is_none() {
+        if let Ok(n) = sock.recv(&mut buf) {
+            messages.push(String::from_utf8_lossy(&buf[..n]).to_string());
+        }
+    }
+    assert!(hand.wait().unwrap().success());
+    let ready: Vec<&String> = messages.iter().filter(|m| m.contains("READY=1")).collect();
+    for p in ["reference-gen", "controller", "plant-sim"] {
+        assert!(
+            ready.iter().any(|m| m.contains(&format!("STATUS={p}: "))),
+            "{p} sent no READY=1: {messages:?}"
+        );
+    }
+    // 2 s of loop at a ping every 50 ms from three processes: about 120; a few prove it.
+    let pings = messages.iter().filter(|m| m.contains("WATCHDOG=1")).count();
+    assert!(pings >= 3, "{pings} watchdog pings: {messages:?}");
+}

@@ -136,3 +136,33 @@ fn the_bridge_loop_does_not_allocate_with_either_board() {
     run_set("realtime", Some(BoardKind::Maestro));
     run_set("lockstep", Some(BoardKind::Ssc32));
 }
+
+/// What a loop logs (a rejected sample, a failed step, a fail-safe change) is posted without
+/// allocating: the notice thread formats it outside the loop.
+#[test]
+fn a_notice_posted_from_a_loop_does_not_allocate() {
+    use shared::notice::{post, Arg, Notice};
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    shared::notice::start();
+    let before = IN_LOOPS.load(Ordering::SeqCst);
+    {
+        let _g = shared::process::LoopGuard::enter();
+        for k in 0..100 {
+            post(Notice::warn(
+                "finger {}: outputs {} → {} ({} s without a command)",
+                &[
+                    Arg::name("test/thumb/state"),
+                    Arg::Str("Track"),
+                    Arg::Str("Hold"),
+                    Arg::Num(k as f64),
+                ],
+            ));
+            post(Notice::warn(
+                "step failed at t = {} s: {}",
+                &[Arg::Num(0.5), Arg::Sdre(shared::sdre::SdreError::Horizon)],
+            ));
+        }
+    }
+    assert_eq!(IN_LOOPS.load(Ordering::SeqCst) - before, 0);
+    shared::notice::flush();
+}

@@ -150,6 +150,9 @@ fn lockstep_processes_equal_in_process_bit_for_bit() {
             let text = std::fs::read_to_string(a.join(format!("{stream}.csv"))).unwrap();
             assert_eq!(text.lines().count(), 3002, "{stream}.csv");
         }
+        for file in ["reference", "state", "command", "trajectory"] {
+            hand_tests::assert_columns_have_one_type(&a.join(format!("{file}.csv")));
+        }
     }
     no_stale_resources(&p);
 }

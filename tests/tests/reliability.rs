@@ -378,6 +378,7 @@ fn a_running_set_has_room_for_four_inspection_tools_on_every_stream() {
         finger: "thumb".into(),
         lossless: false,
         max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
+        shape: None,
     };
     let (node, _) = shared::ipc::named_node(&format!("{prefix}/tools")).unwrap();
     // The state stream has the most subscribers of its own (controller, reference-gen, the
@@ -402,6 +403,38 @@ fn a_running_set_has_room_for_four_inspection_tools_on_every_stream() {
         cmds.push(Inlet::<CommandSample>::open_existing(&node, &bus, Stream::Command, 1).unwrap());
     }
     assert_eq!((tools.len(), refs.len(), cmds.len()), (4, 4, 4));
+    // The services say what the samples hold beyond their types.
+    let attrs = tools[0].attributes();
+    for (k, v) in [
+        ("hand.layout", "2"),
+        ("hand.joints", "2"),
+        ("hand.period_s", "0.001"),
+        (
+            "hand.units",
+            "t s; q rad; qd rad/s; stamps ns CLOCK_MONOTONIC",
+        ),
+    ] {
+        assert!(
+            attrs.contains(&(k.into(), v.into())),
+            "{k}={v} not in {attrs:?}"
+        );
+    }
+    // A controller started with another period on the live prefix is refused, naming both.
+    let other = dir.join("other-period.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(&other, text.replace("period = 0.001", "period = 0.002")).unwrap();
+    let o = Command::new(bin("controller"))
+        .args(["--config", other.to_str().unwrap(), "--prefix", &prefix])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("other attributes")
+            && err.contains("hand.period_s=0.001")
+            && err.contains("hand.period_s=0.002"),
+        "{err}"
+    );
     signal(hand.id() as i32, libc::SIGINT);
     let _ = hand.wait();
 }

@@ -80,7 +80,7 @@ fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
     assert!(states
         .lines()
         .skip(1)
-        .all(|l| l.split(',').nth(5) == Some("1")));
+        .all(|l| l.split(',').nth(5) == Some("estimated")));
     let ch0 = channel0(&rt);
     assert!(ch0.len() >= 400, "{} frames", ch0.len());
     assert_eq!(*ch0.last().unwrap(), 0.0, "released at the end");
@@ -160,9 +160,11 @@ fn feedback_servos_replace_the_twin_by_measurements() {
         .skip(1)
         .map(|l| l.split(',').nth(5).unwrap())
         .collect();
-    let measured = sources.iter().filter(|s| **s == "2").count();
+    let measured = sources.iter().filter(|s| **s == "measured").count();
     assert!(measured >= 50, "{measured} measured states in 2 s");
-    assert!(sources.iter().all(|s| *s == "1" || *s == "2"));
+    assert!(sources
+        .iter()
+        .all(|s| *s == "estimated" || *s == "measured"));
     assert!(
         measured < sources.len() / 10,
         "measurements come at the frame rate, not the control rate"
@@ -198,11 +200,12 @@ fn fail_safe_on_the_wire() {
     let link = dir.join("board.tty");
     let board = EmulatedBoard::start(BoardKind::Maestro, &link).unwrap();
     // This test plays reference-gen and controller.
+    // The same shape (joints, period) as the bridge's configuration: the services carry it.
+    let loaded = shared::config::load(std::path::Path::new(&cfg)).unwrap();
     let bus = Bus {
         prefix: prefix.clone(),
-        finger: "thumb".into(),
         lossless: false,
-        max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
+        ..Bus::of(&loaded)
     };
     let (node, _) = ipc::named_node("test-controller").unwrap();
     let states = Inlet::<StateSample>::open(&node, &bus, Stream::State, 1).unwrap();

@@ -112,6 +112,7 @@ impl<P: Payload> Iox<P> {
             finger: format!("bench-{}", P::NAME),
             lossless: true,
             max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
+            shape: None,
         };
         let (node, _) =
             shared::ipc::named_node(if client { "bench-client" } else { "bench-peer" })?;

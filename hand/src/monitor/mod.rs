@@ -195,6 +195,7 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
         finger: args.finger.clone(),
         lossless: false,
         max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
+        shape: None,
     };
     let (node, _) = ipc::named_node(&format!("{}/hand-monitor", bus.prefix))?;
     enable_raw_mode().context("the monitor needs a terminal")?;

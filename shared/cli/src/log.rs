@@ -93,20 +93,13 @@ pub fn init_logging(process: &'static str, verbosity: i8) -> LogGuard {
 mod tests {
     use super::*;
 
-    use std::os::fd::FromRawFd;
-
     /// A pipe: (read end, write end).
     fn pipe() -> (std::fs::File, std::fs::File) {
-        let mut fds = [0; 2];
-        // SAFETY: pipe(2) writes two new descriptors into the array we own.
-        assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
-        // SAFETY: both descriptors are fresh and owned by nothing else.
-        unsafe {
-            (
-                std::fs::File::from_raw_fd(fds[0]),
-                std::fs::File::from_raw_fd(fds[1]),
-            )
-        }
+        let (r, w) = std::io::pipe().unwrap();
+        (
+            std::fs::File::from(std::os::fd::OwnedFd::from(r)),
+            std::fs::File::from(std::os::fd::OwnedFd::from(w)),
+        )
     }
 
     /// Log `lines` lines through the lossy writer into `out` on a thread; whether that thread

@@ -87,9 +87,8 @@ impl RealtimeToml {
 
 /// CPUs this machine has (configured, online or not).
 fn machine_cpus() -> usize {
-    // SAFETY: sysconf has no memory-safety preconditions.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
-    if n > 0 {
+    let n = nix::unistd::sysconf(nix::unistd::SysconfVar::_NPROCESSORS_CONF);
+    if let Ok(Some(n)) = n.map(|n| n.filter(|n| *n > 0)) {
         n as usize
     } else {
         std::thread::available_parallelism().map_or(1, |n| n.get())

@@ -60,6 +60,12 @@ pub enum IpcError {
         waited: f64,
         hint: String,
     },
+    #[error("service `{service}` exists with other attributes ({theirs}) than this process requires ({ours}): a set with another configuration or build runs on this prefix; stop it or choose another prefix")]
+    Attributes {
+        service: String,
+        theirs: String,
+        ours: String,
+    },
     #[error("stopped while waiting for peers")]
     Stopped,
 }
@@ -75,44 +81,11 @@ where
     }
 }
 
-/// The streams of one finger.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stream {
-    Reference,
-    State,
-    Command,
-    /// What the servo bridge wrote to the board.
-    Servo,
-}
+mod bus;
+pub use bus::{Bus, Shape, Stream};
 
-impl Stream {
-    pub fn name(self) -> &'static str {
-        match self {
-            Stream::Reference => "reference",
-            Stream::State => "state",
-            Stream::Command => "command",
-            Stream::Servo => "servo",
-        }
-    }
-}
-
-/// Where the services of a run live and how they behave.
-#[derive(Debug, Clone)]
-pub struct Bus {
-    pub prefix: String,
-    pub finger: String,
-    /// Lockstep: nothing is ever dropped (publishers wait for room); realtime: newest wins.
-    pub lossless: bool,
-    /// Subscribers each stream admits (`ipc.max_subscribers`; the same in every process of a
-    /// set, since the first to open a service creates it).
-    pub max_subscribers: usize,
-}
-
-impl Bus {
-    pub fn service_name(&self, stream: Stream) -> String {
-        format!("{}/{}/{}", self.prefix, self.finger, stream.name())
-    }
-}
+mod attributes;
+pub use attributes::{attributes_of, ATTR_JOINTS, ATTR_LAYOUT, ATTR_PERIOD, ATTR_UNITS};
 
 mod inspect;
 mod node;
@@ -150,6 +123,7 @@ fn open_pubsub<T>(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<PubSub<
 where
     T: Debug + ZeroCopySend + 'static,
 {
+    let verifier = attributes::verifier(bus, stream)?;
     retry_open(
         bus,
         stream,
@@ -165,9 +139,10 @@ where
                 .max_subscribers(bus.max_subscribers)
                 .max_publishers(MAX_PUBLISHERS)
                 .max_nodes(bus.max_subscribers + EXTRA_NODES)
-                .open_or_create()
+                .open_or_create_with_attributes(&verifier)
         },
     )
+    .map_err(|e| attributes::explain::<T>(e, node, bus, stream))
 }
 
 /// Open or create the event service paired with a stream.
@@ -295,6 +270,12 @@ pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
+    /// The service's attributes (`hand.layout`, `hand.units`, `hand.joints`, `hand.period_s`)
+    /// as `(key, value)` pairs.
+    pub fn attributes(&self) -> Vec<(String, String)> {
+        attributes_of(self.service.attributes())
+    }
+
     /// `buffer` 1 for "newest wins", [`RECORD_BUFFER`] to see every sample.
     pub fn open(
         node: &Node<Svc>,

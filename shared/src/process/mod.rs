@@ -8,6 +8,7 @@
 //! anything (the recorder subscribes before the set starts).
 
 pub mod plant_side;
+pub mod sd;
 pub mod wake;
 
 use std::path::PathBuf;
@@ -147,14 +148,10 @@ fn setup_fingers(
     let mut out = Vec::with_capacity(fingers.len());
     for mut cfg in fingers {
         cfg.apply(&args.overrides(), &args.config)?;
-        let bus = Bus {
-            prefix: cfg.prefix.clone(),
-            finger: cfg.finger_name.clone(),
-            lossless: cfg.mode == Mode::Lockstep,
-            max_subscribers: cfg.max_subscribers,
-        };
+        let bus = Bus::of(&cfg);
         out.push((cfg, bus));
     }
+    crate::notice::start();
     if let Some((cfg, _)) = out.first() {
         crate::ipc::set_node_timeout(Duration::from_secs_f64(cfg.peer_timeout));
         let outcome = crate::rt::apply(process.name(), &cfg.source.realtime.request(process));

@@ -126,10 +126,10 @@ impl PlantSide {
             }
             Err(f) => {
                 if self.rejected.add(f) {
-                    tracing::warn!(
+                    crate::notice::post(crate::notice::Notice::warn(
                         "a command sample was rejected: {} (first of its kind; the outputs hold)",
-                        f.describe()
-                    );
+                        &[crate::notice::Arg::Fault(f)],
+                    ));
                 }
                 Ok(None)
             }

@@ -54,6 +54,7 @@ impl Waker {
         &mut self,
         inlet: &Inlet<T>,
     ) -> Result<(), IpcError> {
+        super::sd::beat();
         match self.wake {
             Wake::Event => inlet.wait(WAIT_SLICE),
             Wake::Spin => {
@@ -84,6 +85,7 @@ impl Waker {
 /// `margin_ns` before it and spin the rest, trading a fraction of a core for the timer's
 /// wake-up latency.
 pub fn pace_until(deadline_ns: u64, wake: Wake, margin_ns: u64) {
+    super::sd::beat();
     if wake == Wake::Hybrid {
         sleep_until(deadline_ns.saturating_sub(margin_ns));
         while monotonic_ns() < deadline_ns {

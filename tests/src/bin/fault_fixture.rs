@@ -196,9 +196,8 @@ fn main() {
     let role = arg("--role");
     let bus = Bus {
         prefix: arg("--prefix"),
-        finger: cfg.finger_name.clone(),
         lossless: false,
-        max_subscribers: cfg.max_subscribers,
+        ..Bus::of(&cfg)
     };
     let (node, _) =
         shared::ipc::named_node(&format!("{}/fault-fixture", bus.prefix)).expect("node");
