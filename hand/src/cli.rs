@@ -60,6 +60,9 @@ pub enum Command {
     Soak(crate::soak::SoakArgs),
     /// Record a set that something else started (systemd, a shell) until it stops or Ctrl-C.
     Record(crate::record_cmd::RecordArgs),
+    /// Install the five binaries and the deployment kit (systemd units, logind drop-in, limits,
+    /// udev rule) on this machine.
+    Install(crate::install::InstallArgs),
     /// Latency benchmarks.
     Bench(crate::bench::BenchArgs),
     /// The echo side of `hand bench ipc` (started by it).
@@ -122,6 +125,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Sim(args) => crate::sim_cmd::sim(args),
         Command::Soak(args) => crate::soak::soak(args),
         Command::Record(args) => crate::record_cmd::record(args),
+        Command::Install(args) => crate::install::install(&args),
         Command::Bench(b) => match b.what {
             crate::bench::BenchWhat::Ipc(a) => {
                 crate::bench::ipc::check(&a).map_err(usage)?;

@@ -5,6 +5,7 @@ pub mod cli;
 pub mod failure;
 pub mod hand_summary;
 pub mod inprocess;
+pub mod install;
 pub mod latency;
 pub mod memory;
 pub mod meta;

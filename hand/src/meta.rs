@@ -1,4 +1,4 @@
-//! What every `summary.json` (and bench JSON) says about itself: its schema version, the
+//! What every `summary.json` and bench JSON says about itself: its schema version, the
 //! versions of hand and iceoryx2, when the run started, and the settings it ran with.
 
 use serde::Serialize;
@@ -29,6 +29,34 @@ pub struct Settings {
     pub finger: String,
     pub reference: String,
     pub restart: String,
+}
+
+/// What a bench JSON says about itself: as [`Meta`], with the bench's options as its settings.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchMeta {
+    pub schema_version: u32,
+    pub hand_version: &'static str,
+    pub iceoryx2_version: &'static str,
+    /// `YYYY-mm-ddTHH:MM:SSZ`, when the bench started.
+    pub started_utc: String,
+    /// `loop` or `ipc`.
+    pub bench: &'static str,
+    /// The bench's options as given (defaults filled in).
+    pub settings: serde_json::Value,
+}
+
+impl BenchMeta {
+    /// Started now, with `args`.
+    pub fn now(bench: &'static str, args: &impl Serialize) -> Self {
+        BenchMeta {
+            schema_version: SCHEMA_VERSION,
+            hand_version: env!("CARGO_PKG_VERSION"),
+            iceoryx2_version: shared::ipc::ICEORYX2_VERSION,
+            started_utc: crate::timestamp::iso_utc(),
+            bench,
+            settings: serde_json::to_value(args).unwrap_or(serde_json::Value::Null),
+        }
+    }
 }
 
 impl Meta {

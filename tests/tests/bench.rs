@@ -30,6 +30,8 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
     assert!(out.contains("unix-socket / iceoryx2 one-way"), "{out}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_bench_meta(&v, "ipc");
+    assert_eq!(v["settings"]["samples"], 2000);
     let cases = v["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 6);
     for c in cases {
@@ -134,6 +136,8 @@ fn bench_loop_reports_the_stage_table() {
     );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_bench_meta(&v, "loop");
+    assert_eq!(v["settings"]["rate"], 1000.0);
     assert_eq!(v["trials"].as_array().unwrap().len(), 1);
     assert_eq!(v["trials"][0]["rate_hz"], 1000.0);
     assert!(
@@ -187,4 +191,15 @@ fn bench_loop_compares_wake_ups_on_the_emulated_board() {
     }
     let o = hand(&["bench", "loop", "--wake", "sometimes"]);
     assert_eq!(o.status.code(), Some(2), "a bad --wake is bad usage");
+}
+
+/// A bench JSON says what it is: schema and versions, when it started, the options it ran with.
+fn assert_bench_meta(v: &serde_json::Value, bench: &str) {
+    assert_eq!(v["schema_version"], 2, "{v}");
+    assert_eq!(v["bench"], bench);
+    assert_eq!(v["iceoryx2_version"], "0.10.0");
+    assert!(v["hand_version"].as_str().is_some_and(|s| !s.is_empty()));
+    let t = v["started_utc"].as_str().unwrap();
+    assert!(t.len() == 20 && t.ends_with('Z'), "{t}");
+    assert!(v["settings"].is_object());
 }

@@ -1,6 +1,6 @@
 //! The deployment kit (`deploy/`): the systemd units verify (where `systemd-analyze` exists),
-//! their command lines are ones the processes accept, and the install script places
-//! everything.
+//! their command lines are ones the processes accept, `hand install` places everything, and
+//! the processes speak sd_notify.
 
 use std::process::Command;
 
@@ -68,22 +68,38 @@ fn the_units_command_lines_are_accepted_by_the_processes() {
 }
 
 #[test]
-fn the_install_script_places_the_binaries_and_the_kit() {
-    bin("hand"); // built
+fn hand_install_places_the_binaries_and_the_kit() {
     let dir = scratch("install");
-    let release = root().join("target/release/hand");
-    if !release.exists() {
-        println!("skipped: no release build (the script installs target/release)");
-        return;
-    }
-    let o = Command::new("bash")
-        .arg(root().join("deploy/install.sh"))
-        .args(["--destdir"])
+    let o = Command::new(bin("hand"))
+        .args(["install", "--prefix", "/opt/hand", "--root"])
         .arg(&dir)
-        .args(["--bindir", "/opt/hand/bin"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The installed hand finds its installed siblings.
+    let v = Command::new(dir.join("opt/hand/bin/controller"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&v.stdout).starts_with("controller "));
+    // Installing again replaces every file in place.
+    let again = Command::new(dir.join("opt/hand/bin/hand"))
+        .args(["install", "--prefix", "/opt/hand", "--root"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    // A relative prefix is bad usage.
+    let bad = Command::new(bin("hand"))
+        .args(["install", "--prefix", "opt", "--root"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
     for b in [
         "hand",
         "reference-gen",
@@ -107,6 +123,15 @@ fn the_install_script_places_the_binaries_and_the_kit() {
     ] {
         assert!(dir.join(f).exists(), "{f}");
     }
+    // The kit installed is the repository's (built into hand), paths aside.
+    let shipped =
+        std::fs::read_to_string(root().join("deploy/systemd/hand-servo-bridge@.service")).unwrap();
+    let installed =
+        std::fs::read_to_string(dir.join("etc/systemd/system/hand-servo-bridge@.service")).unwrap();
+    assert_eq!(
+        installed,
+        shipped.replace("/usr/local/bin/", "/opt/hand/bin/")
+    );
 }
 
 /// Under systemd (`Type=notify`, `WatchdogSec`) every process says READY=1 once its loop starts

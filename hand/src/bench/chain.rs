@@ -13,7 +13,7 @@ use super::machine::{self, Machine};
 use crate::failure::Failure;
 use crate::sim_cmd::{self, Report};
 
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Serialize)]
 pub struct LoopArgs {
     /// Configuration (default: the built-in thumb-sine-preview).
     #[arg(long)]
@@ -69,6 +69,8 @@ pub struct Trial {
 
 #[derive(Debug, Serialize)]
 pub struct LoopReport {
+    #[serde(flatten)]
+    pub meta: crate::meta::BenchMeta,
     pub machine: Machine,
     /// What stood in the plant's place.
     pub plant: String,
@@ -170,6 +172,7 @@ fn trial(
 }
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
+    let meta = crate::meta::BenchMeta::now("loop", args);
     let base = match &args.config {
         Some(p) => config::load_hand(p).map_err(crate::failure::usage)?,
         None => Hand::from(config::builtin_default()),
@@ -214,6 +217,7 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     }
     print_trials(args, &trials, &max_rates);
     Ok(LoopReport {
+        meta,
         machine,
         plant: if args.emulated_board {
             "servo-bridge (emulated board)".into()

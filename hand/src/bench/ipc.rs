@@ -17,7 +17,7 @@ use shared::msg::{CommandSample, ReferenceSample};
 use super::machine::{self, Machine};
 use super::transport::{Endpoint, Iox, Kind, Payload, Socket, STOP};
 
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Serialize)]
 pub struct IpcArgs {
     /// Measured round trips per case (after the warm-up).
     #[arg(long, default_value_t = 100_000)]
@@ -58,6 +58,8 @@ pub struct Case {
 
 #[derive(Debug, Serialize)]
 pub struct IpcReport {
+    #[serde(flatten)]
+    pub meta: crate::meta::BenchMeta,
     pub machine: Machine,
     pub scheduling: Vec<String>,
     pub cases: Vec<Case>,
@@ -240,6 +242,7 @@ pub fn check(args: &IpcArgs) -> Result<()> {
 
 pub fn run(args: &IpcArgs) -> Result<IpcReport> {
     check(args)?;
+    let meta = crate::meta::BenchMeta::now("ipc", args);
     let kinds: Vec<Kind> = args
         .transports
         .split(',')
@@ -294,6 +297,7 @@ pub fn run(args: &IpcArgs) -> Result<IpcReport> {
         println!("{line}");
     }
     Ok(IpcReport {
+        meta,
         machine,
         scheduling,
         cases,
