@@ -8,13 +8,13 @@ use shared::config::Config;
 pub const SCHEMA_VERSION: u32 = 2;
 
 #[derive(Debug, Clone, Serialize)]
-pub struct Meta {
+pub struct Meta<S = Settings> {
     pub schema_version: u32,
     pub hand_version: &'static str,
     pub iceoryx2_version: &'static str,
     /// `YYYY-mm-ddTHH:MM:SSZ`.
     pub started_utc: String,
-    pub settings: Settings,
+    pub settings: S,
 }
 
 /// The settings a run used (the whole configuration is `config.toml` beside it).
@@ -31,30 +31,30 @@ pub struct Settings {
     pub restart: String,
 }
 
-/// What a bench JSON says about itself: as [`Meta`], with the bench's options as its settings.
-#[derive(Debug, Clone, Serialize)]
-pub struct BenchMeta {
-    pub schema_version: u32,
-    pub hand_version: &'static str,
-    pub iceoryx2_version: &'static str,
-    /// `YYYY-mm-ddTHH:MM:SSZ`, when the bench started.
-    pub started_utc: String,
-    /// `loop` or `ipc`.
-    pub bench: &'static str,
-    /// The bench's options as given (defaults filled in).
-    pub settings: serde_json::Value,
-}
+/// What a bench JSON says about itself: a [`Meta`] whose settings are the bench's options as
+/// given (defaults filled in), with `bench` (`loop` or `ipc`) among them.
+pub type BenchMeta = Meta<serde_json::Value>;
 
 impl BenchMeta {
     /// Started now, with `args`.
-    pub fn now(bench: &'static str, args: &impl Serialize) -> Self {
-        BenchMeta {
+    pub fn bench(bench: &'static str, args: &impl Serialize) -> Self {
+        let mut settings = serde_json::to_value(args).unwrap_or(serde_json::Value::Null);
+        if let Some(map) = settings.as_object_mut() {
+            map.insert("bench".into(), bench.into());
+        }
+        Meta::started(settings)
+    }
+}
+
+impl<S> Meta<S> {
+    /// Started now with `settings`.
+    fn started(settings: S) -> Self {
+        Meta {
             schema_version: SCHEMA_VERSION,
             hand_version: env!("CARGO_PKG_VERSION"),
             iceoryx2_version: shared::ipc::ICEORYX2_VERSION,
             started_utc: crate::timestamp::iso_utc(),
-            bench,
-            settings: serde_json::to_value(args).unwrap_or(serde_json::Value::Null),
+            settings,
         }
     }
 }
@@ -73,17 +73,6 @@ impl Meta {
             reference: "unknown".into(),
             restart: "unknown".into(),
         })
-    }
-
-    /// Started now with `settings`.
-    fn started(settings: Settings) -> Self {
-        Meta {
-            schema_version: SCHEMA_VERSION,
-            hand_version: env!("CARGO_PKG_VERSION"),
-            iceoryx2_version: shared::ipc::ICEORYX2_VERSION,
-            started_utc: crate::timestamp::iso_utc(),
-            settings,
-        }
     }
 
     /// Started now, with `cfg`; `mode` as the run ran (`in-process`, `lockstep`, `realtime`).

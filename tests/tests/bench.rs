@@ -196,7 +196,7 @@ fn bench_loop_compares_wake_ups_on_the_emulated_board() {
 /// A bench JSON says what it is: schema and versions, when it started, the options it ran with.
 fn assert_bench_meta(v: &serde_json::Value, bench: &str) {
     assert_eq!(v["schema_version"], 2, "{v}");
-    assert_eq!(v["bench"], bench);
+    assert_eq!(v["settings"]["bench"], bench);
     assert_eq!(v["iceoryx2_version"], "0.10.0");
     assert!(v["hand_version"].as_str().is_some_and(|s| !s.is_empty()));
     let t = v["started_utc"].as_str().unwrap();

@@ -70,11 +70,14 @@ fn the_units_command_lines_are_accepted_by_the_processes() {
 #[test]
 fn hand_install_places_the_binaries_and_the_kit() {
     let dir = scratch("install");
-    let o = Command::new(bin("hand"))
-        .args(["install", "--prefix", "/opt/hand", "--root"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let install = |hand: &std::path::Path, prefix: &str| {
+        Command::new(hand)
+            .args(["install", "--prefix", prefix, "--root"])
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let o = install(&bin("hand"), "/opt/hand");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The installed hand finds its installed siblings.
     let v = Command::new(dir.join("opt/hand/bin/controller"))
@@ -83,23 +86,10 @@ fn hand_install_places_the_binaries_and_the_kit() {
         .unwrap();
     assert!(String::from_utf8_lossy(&v.stdout).starts_with("controller "));
     // Installing again replaces every file in place.
-    let again = Command::new(dir.join("opt/hand/bin/hand"))
-        .args(["install", "--prefix", "/opt/hand", "--root"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        again.status.success(),
-        "{}",
-        String::from_utf8_lossy(&again.stderr)
-    );
+    let again = install(&dir.join("opt/hand/bin/hand"), "/opt/hand");
+    assert!(again.status.success(), "{:?}", again);
     // A relative prefix is bad usage.
-    let bad = Command::new(bin("hand"))
-        .args(["install", "--prefix", "opt", "--root"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert_eq!(bad.status.code(), Some(2));
+    assert_eq!(install(&bin("hand"), "opt").status.code(), Some(2));
     for b in [
         "hand",
         "reference-gen",

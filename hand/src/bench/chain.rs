@@ -172,7 +172,7 @@ fn trial(
 }
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
-    let meta = crate::meta::BenchMeta::now("loop", args);
+    let meta = crate::meta::BenchMeta::bench("loop", args);
     let base = match &args.config {
         Some(p) => config::load_hand(p).map_err(crate::failure::usage)?,
         None => Hand::from(config::builtin_default()),

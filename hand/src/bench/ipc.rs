@@ -242,7 +242,7 @@ pub fn check(args: &IpcArgs) -> Result<()> {
 
 pub fn run(args: &IpcArgs) -> Result<IpcReport> {
     check(args)?;
-    let meta = crate::meta::BenchMeta::now("ipc", args);
+    let meta = crate::meta::BenchMeta::bench("ipc", args);
     let kinds: Vec<Kind> = args
         .transports
         .split(',')
