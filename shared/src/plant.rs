@@ -88,6 +88,21 @@ impl Plant {
         self.joints
     }
 
+    /// Coulomb friction per joint (N m; see [`crate::model::COULOMB_SMOOTHING`]).
+    pub fn set_coulomb(&mut self, c: &[f64]) {
+        fn set<const J: usize>(d: &mut Dynamics<J>, c: &[f64]) {
+            for (k, v) in c.iter().take(J).enumerate() {
+                d.coulomb[k] = *v;
+            }
+        }
+        match &mut self.dynamics {
+            Dyn::J1(d) => set(d, c),
+            Dyn::J2(d) => set(d, c),
+            Dyn::J3(d) => set(d, c),
+            Dyn::J4(d) => set(d, c),
+        }
+    }
+
     /// Advance by `dt` under torques `tau` (N m) held constant.
     pub fn step(&mut self, tau: &[f64; MAX_JOINTS], dt: f64) -> Result<(), PlantError> {
         let ok = match &self.dynamics {

@@ -81,6 +81,30 @@ fn bad_values_name_their_key() {
         ("[run]\nduration = 2e7\n", "run.duration"),
         ("[run]\ninitial_angles = [0.0]\n", "run.initial_angles"),
         ("[ipc]\nmax_subscribers = 3\n", "ipc.max_subscribers"),
+        ("[plant]\nmass_scale = 0.0\n", "plant.mass_scale"),
+        (
+            "[plant]\nmass_scale = [1.0, 1.1, 1.2]\n",
+            "plant.mass_scale",
+        ),
+        (
+            "[plant]\ninertia_scale = [1.0, 20.0]\n",
+            "plant.inertia_scale",
+        ),
+        (
+            "[plant]\nviscous_friction = -0.1\n",
+            "plant.viscous_friction",
+        ),
+        (
+            "[plant]\ncoulomb_friction = 2.0\n",
+            "plant.coulomb_friction",
+        ),
+        ("[plant]\ntorque_limit = -1.0\n", "plant.torque_limit"),
+        ("[plant]\ndelay_periods = 51\n", "plant.delay_periods"),
+        ("[plant]\nangle_noise = 1.0\n", "plant.angle_noise"),
+        ("[plant]\nrate_noise = -1.0\n", "plant.rate_noise"),
+        // The centre of mass pushed beyond the link's end.
+        ("[plant]\ncom_scale = 3.0\n", "plant"),
+        ("[plant]\nfriction = 0.1\n", "friction"),
     ];
     for (extra, key) in cases {
         let m = message(&format!("{BASE}{extra}"));

@@ -335,9 +335,23 @@ fn finger_config(
     };
     let validated = reference_toml.validate(n, ctx, p);
     let initial = finger_initial(file, l, &own, one, p);
+    p.scope("");
+    let plant = file
+        .plant
+        .validate(n, p)
+        .and_then(|pl| match pl.finger(&l.def.finger) {
+            Ok(_) => Some(pl),
+            Err(e) => {
+                p.add(
+                    "plant",
+                    format!("finger `{}` perturbed is not a finger: {e}", l.def.name),
+                );
+                None
+            }
+        });
     p.scope(outer);
-    let (weights, (points, spacing), reference, (angles, rates)) =
-        (weights?, window?, validated?, initial?);
+    let (weights, (points, spacing), reference, (angles, rates), plant) =
+        (weights?, window?, validated?, initial?, plant?);
     let mut resolved_controller = controller.clone();
     resolved_controller.q = Some(weights.q.clone());
     resolved_controller.r = Some(weights.r.clone());
@@ -365,6 +379,7 @@ fn finger_config(
         period: run.period,
         duration: run.duration,
         plant_substeps: run.plant_substeps,
+        plant,
         initial_angles: angles,
         initial_rates: rates,
         prefix: ipc.prefix.clone(),

@@ -14,6 +14,7 @@ pub mod controller;
 pub mod finger;
 pub mod hand;
 pub mod ipc;
+pub mod plant;
 mod problems;
 pub mod realtime;
 pub mod reference;
@@ -25,6 +26,7 @@ pub use controller::ControllerToml;
 pub use finger::{FingerToml, Preset};
 pub use hand::{hand_from_file, Fingers, Hand, HandPreset, MAX_FINGERS};
 pub use ipc::{IpcToml, Mode, Wake};
+pub use plant::{Perturbation, PlantToml};
 pub use problems::{Problem, Problems};
 pub use realtime::{ProcessKind, RealtimeToml};
 pub use reference::ReferenceToml;
@@ -98,6 +100,9 @@ pub struct ConfigFile {
     pub servo: ServoToml,
     #[serde(default)]
     pub supervise: SuperviseToml,
+    /// How the simulated finger differs from the controller's model (default: not at all).
+    #[serde(default)]
+    pub plant: PlantToml,
 }
 
 /// A validated configuration.
@@ -116,6 +121,8 @@ pub struct Config {
     pub period: f64,
     pub duration: f64,
     pub plant_substeps: u32,
+    /// How plant-sim's finger differs from `finger` (`[plant]`).
+    pub plant: Perturbation,
     pub initial_angles: Vec<f64>,
     pub initial_rates: Vec<f64>,
     pub prefix: String,

@@ -160,6 +160,7 @@ impl Finger {
             inertia: [0.0; J],
             com: [0.0; J],
             friction: [0.0; J],
+            coulomb: [0.0; J],
             min: [f64::NEG_INFINITY; J],
             max: [f64::INFINITY; J],
         };
@@ -184,9 +185,16 @@ pub struct Dynamics<const J: usize> {
     pub inertia: [f64; J],
     pub com: [f64; J],
     pub friction: [f64; J],
+    /// Coulomb friction c (N m) of a simulated plant (`[plant]`), smoothed as
+    /// −c tanh(q̇ / [`COULOMB_SMOOTHING`]); zero in every model a controller uses.
+    pub coulomb: [f64; J],
     pub min: [f64; J],
     pub max: [f64; J],
 }
+
+/// The rate (rad/s) below which Coulomb friction fades linearly (tanh smoothing: no chatter
+/// at rest, and RK4 sees a smooth right-hand side).
+pub const COULOMB_SMOOTHING: f64 = 1e-3;
 
 /// Absolute link angles θ_a = q_1 + … + q_a.
 fn absolute<const J: usize>(q: &SVector<f64, J>) -> [f64; J] {
@@ -349,7 +357,13 @@ impl<const J: usize> Dynamics<J> {
         tau: &SVector<f64, J>,
     ) -> Option<SVector<f64, J>> {
         let (m, c, g) = self.terms(q, qd);
-        let rhs = tau - c * qd - g;
+        let mut rhs = tau - c * qd - g;
+        // Only a perturbed plant has Coulomb friction; the nominal arithmetic stays untouched.
+        if self.coulomb.iter().any(|c| *c != 0.0) {
+            for k in 0..J {
+                rhs[k] -= self.coulomb[k] * (qd[k] / COULOMB_SMOOTHING).tanh();
+            }
+        }
         crate::linalg::solve(&m, &rhs).ok()
     }
 
