@@ -18,12 +18,27 @@ struct Counting;
 static IN_LOOPS: AtomicUsize = AtomicUsize::new(0);
 static IN_ICEORYX2: AtomicUsize = AtomicUsize::new(0);
 
+/// Where the project's first allocation in a loop happened (for the failure message).
+static FIRST: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+thread_local! {
+    /// Set while this thread records a backtrace (which allocates itself).
+    static TRACING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 fn note() {
     if shared::process::in_periodic_loop() {
         if shared::ipc::in_transport() {
             IN_ICEORYX2.fetch_add(1, Ordering::SeqCst);
-        } else {
+        } else if !TRACING.with(|t| t.get()) {
             IN_LOOPS.fetch_add(1, Ordering::SeqCst);
+            TRACING.with(|t| t.set(true));
+            if let Ok(mut first) = FIRST.try_lock() {
+                if first.is_none() {
+                    *first = Some(std::backtrace::Backtrace::force_capture().to_string());
+                }
+            }
+            TRACING.with(|t| t.set(false));
         }
     }
 }
@@ -111,8 +126,9 @@ fn run_set(mode: &str, board: Option<BoardKind>) {
     assert_eq!(
         after - before,
         0,
-        "{mode}: the project's code allocated {} times inside the periodic loops",
-        after - before
+        "{mode}: the project's code allocated {} times inside the periodic loops; the first at:\n{}",
+        after - before,
+        FIRST.lock().map(|f| f.clone().unwrap_or_default()).unwrap_or_default()
     );
     // Reference-gen publishes every period in both modes.
     assert!(

@@ -12,7 +12,7 @@ use super::finger::{FingerDef, FingerToml, Preset};
 use super::problems::Problems;
 use super::reference::RefContext;
 use super::run::{initial_state, RunDef};
-use super::{check_name_into, Config, ConfigError, ConfigFile, ServoSettings};
+use super::{check_name_into, Config, ConfigError, ConfigFile, Perturbation, ServoSettings};
 use crate::reference::recorded::{HandJoints, Tables};
 
 /// Most fingers a hand may have.
@@ -317,38 +317,13 @@ fn finger_config(
     p.scope(c_scope);
     let weights = controller.weights(&l.def, p);
     let window = controller.window(p);
-    let (reference, r_scope) = match &own.reference {
-        Some(r) => (Some(r.clone()), l.scope.clone()),
-        None => (file.reference.clone(), String::new()),
-    };
-    p.scope(r_scope);
-    let Some(reference_toml) = reference else {
-        p.add(
-            "reference",
-            format!(
-                "finger `{}` has no reference: give the hand a [reference] or the finger its own",
-                l.def.name
-            ),
-        );
+    let Some(reference_toml) = finger_reference(file, l, &own, p) else {
         p.scope(outer);
         return None;
     };
     let validated = reference_toml.validate(n, ctx, p);
     let initial = finger_initial(file, l, &own, one, p);
-    p.scope("");
-    let plant = file
-        .plant
-        .validate(n, p)
-        .and_then(|pl| match pl.finger(&l.def.finger) {
-            Ok(_) => Some(pl),
-            Err(e) => {
-                p.add(
-                    "plant",
-                    format!("finger `{}` perturbed is not a finger: {e}", l.def.name),
-                );
-                None
-            }
-        });
+    let plant = finger_plant(file, l, p);
     p.scope(outer);
     let (weights, (points, spacing), reference, (angles, rates), plant) =
         (weights?, window?, validated?, initial?, plant?);
@@ -393,6 +368,46 @@ fn finger_config(
         source: file.clone(),
     };
     Some((cfg, table))
+}
+
+/// A finger's own reference, else the hand's (in its scope); a problem when neither exists.
+fn finger_reference(
+    file: &ConfigFile,
+    l: &Listed,
+    own: &FingerToml,
+    p: &mut Problems,
+) -> Option<super::ReferenceToml> {
+    let (reference, r_scope) = match &own.reference {
+        Some(r) => (Some(r.clone()), l.scope.clone()),
+        None => (file.reference.clone(), String::new()),
+    };
+    p.scope(r_scope);
+    if reference.is_none() {
+        p.add(
+            "reference",
+            format!(
+                "finger `{}` has no reference: give the hand a [reference] or the finger its own",
+                l.def.name
+            ),
+        );
+    }
+    reference
+}
+
+/// The hand's `[plant]` for one finger, checked to give a finger.
+fn finger_plant(file: &ConfigFile, l: &Listed, p: &mut Problems) -> Option<Perturbation> {
+    p.scope("");
+    let pl = file.plant.validate(l.def.finger.joints(), p)?;
+    match pl.finger(&l.def.finger) {
+        Ok(_) => Some(pl),
+        Err(e) => {
+            p.add(
+                "plant",
+                format!("finger `{}` perturbed is not a finger: {e}", l.def.name),
+            );
+            None
+        }
+    }
 }
 
 /// A finger's initial state: `[run]`'s for a hand of one (unless the finger has its own),

@@ -355,6 +355,8 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
     /// The stream's publisher, if it has one (a restarted process has a new one, even when the
     /// count never dropped to zero in between).
     pub fn publisher(&self) -> Option<iceoryx2::identifiers::UniquePublisherId> {
+        // iceoryx2 allocates a snapshot of its publisher list here.
+        let _t = Transport::enter();
         let mut id = None;
         self.service.dynamic_config().list_publishers(|p| {
             id = Some(p.publisher_id);

@@ -31,7 +31,13 @@ pub struct PlantSide {
     /// new one, a restarted controller, is sent the state again).
     last_state: Option<StateSample>,
     publisher: Option<iceoryx2::identifiers::UniquePublisherId>,
+    /// When the publisher is looked at next (iceoryx2 allocates to list publishers, so a loop
+    /// waiting for a command looks at most every [`REJOIN_EVERY_NS`], not on every poll).
+    next_rejoin_ns: u64,
 }
+
+/// How often a plant side waiting for a command looks for a restarted controller.
+pub const REJOIN_EVERY_NS: u64 = 20_000_000;
 
 /// A command that passed the checks: the sample, its sequence number, when it came.
 #[derive(Debug, Clone, Copy)]
@@ -83,6 +89,7 @@ impl PlantSide {
             last_k: None,
             last_state: None,
             publisher,
+            next_rejoin_ns: 0,
         })
     }
 
@@ -90,6 +97,11 @@ impl PlantSide {
     /// controller), publish the last state once more, so that the new controller,
     /// which has none, can answer. True when it did.
     pub fn rejoin(&mut self) -> Result<bool, IpcError> {
+        let t = monotonic_ns();
+        if t < self.next_rejoin_ns {
+            return Ok(false);
+        }
+        self.next_rejoin_ns = t + REJOIN_EVERY_NS;
         let now = self.commands.publisher();
         let back = now.is_some() && now != self.publisher;
         if now.is_some() {
