@@ -69,6 +69,49 @@ fn every_variant_runs_the_thumb_and_the_preview_beats_the_thesis() {
     assert!(max_err["infinite"] < max_err["regulator"]);
 }
 
+/// The worst joint's max error (°) over t ≥ 1 s of a thesis case under `variant`.
+fn worst(name: &str, variant: Variant) -> f64 {
+    let mut cfg = load(name);
+    cfg.variant = variant;
+    let s = run(&cfg);
+    s.joints.iter().map(|j| j.max_error_deg).fold(0.0, f64::max)
+}
+
+#[test]
+fn the_baselines_track_the_thesis_cases_within_their_bounds() {
+    // Measured (°): computed-torque 0.0016 / 0.0088 / 0.0127 / 0.0096, lqr 0.28 / 0.063 /
+    // 1.12 / 0.25 (thumb sine, thumb cubic, index sine, index cubic).
+    for (name, ct, lqr) in [
+        ("thumb-sine-preview", 0.02, 0.5),
+        ("thumb-cubic-preview", 0.02, 0.2),
+        ("index-sine-preview", 0.02, 2.0),
+        ("index-cubic-preview", 0.02, 0.5),
+    ] {
+        let e = worst(name, Variant::ComputedTorque);
+        assert!(e <= ct, "{name}: computed-torque {e:.4}° > {ct}°");
+        let e = worst(name, Variant::Lqr);
+        assert!(e <= lqr, "{name}: lqr {e:.4}° > {lqr}°");
+    }
+}
+
+#[test]
+fn computed_torque_with_the_exact_model_tracks_a_reachable_reference_to_a_hundredth_degree() {
+    // The cubic starts at rest where the finger is: reachable from x(0), and the plant is the
+    // controller's model, so only the torque held over each period separates them.
+    let e = worst("thumb-cubic-preview", Variant::ComputedTorque);
+    assert!(e <= 0.01, "computed-torque {e:.4}°");
+    // A perturbed plant is another matter: the same gains, 20 % heavier links.
+    let mut cfg = load("thumb-cubic-preview");
+    cfg.variant = Variant::ComputedTorque;
+    cfg.plant.mass = vec![1.2; 2];
+    let s = run(&cfg);
+    let perturbed = s.joints.iter().map(|j| j.max_error_deg).fold(0.0, f64::max);
+    assert!(
+        perturbed > 2.0 * e,
+        "{perturbed}° with heavier links vs {e}°"
+    );
+}
+
 #[test]
 fn lockstep_repeats_bit_for_bit() {
     let cfg = load("index-cubic-preview");

@@ -25,15 +25,22 @@ pub enum Variant {
     Infinite,
     /// Finite-horizon regulator: z = 0, g = 0.
     Regulator,
+    /// Baseline: the model's inverse dynamics with PD on the error (no Riccati equation).
+    #[serde(rename = "computed-torque")]
+    ComputedTorque,
+    /// Baseline: one LQ gain from the model at the reference's start, never recomputed.
+    Lqr,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 5] = [
+    pub const ALL: [Variant; 7] = [
         Variant::Thesis,
         Variant::Exact,
         Variant::Preview,
         Variant::Infinite,
         Variant::Regulator,
+        Variant::ComputedTorque,
+        Variant::Lqr,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -42,6 +49,8 @@ impl Variant {
             Variant::Preview => "preview",
             Variant::Infinite => "infinite",
             Variant::Regulator => "regulator",
+            Variant::ComputedTorque => "computed-torque",
+            Variant::Lqr => "lqr",
         }
     }
 }

@@ -13,6 +13,9 @@ use crate::linalg::{inverse, Spectrum};
 use crate::model::{Dynamics, Finger, MAX_JOINTS};
 use crate::reference::RefPoint;
 
+mod baseline;
+pub use baseline::{LqrGain, CT_BANDWIDTH};
+
 /// Cost weights in SI, diagonal, state order for Q and F (x = [q1, q̇1, q2, q̇2, …]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Weights {
@@ -97,6 +100,8 @@ pub struct Tracker<const J: usize, const N: usize, const M: usize, const K: usiz
     /// Lyapunov factorisations kept from period to period: Newton–Kleinman's and D's.
     lyap_newton: LyapCache<N, K>,
     lyap_d: LyapCache<N, K>,
+    /// The `lqr` baseline's gain, once computed.
+    lqr: Option<LqrGain<J, N>>,
 }
 
 /// Quadratic extrapolation from the newest three values (fewer when fewer are known).
@@ -140,6 +145,7 @@ where
             history: 0,
             lyap_newton: LyapCache::new(),
             lyap_d: LyapCache::new(),
+            lqr: None,
         }
     }
 
@@ -151,6 +157,7 @@ where
     /// Forget the warm start (a new run).
     pub fn reset(&mut self) {
         self.history = 0;
+        self.lqr = None;
         self.lyap_newton.invalidate();
         self.lyap_d.invalidate();
     }
@@ -232,7 +239,9 @@ where
                 let (ia, ib) = preview_integrals(&hz, &self.q, input.preview, input.spacing)?;
                 hz.g_from(&fzf, &ia, &ib)
             }
-            Variant::Regulator | Variant::Infinite => SVector::<f64, N>::zeros(),
+            Variant::Regulator | Variant::Infinite | Variant::ComputedTorque | Variant::Lqr => {
+                SVector::<f64, N>::zeros()
+            }
         };
         Ok((hz.p, g))
     }
@@ -244,6 +253,17 @@ where
         let qd = SVector::<f64, J>::from_fn(|i, _| input.qd[i]);
         if !(input.t.is_finite() && q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
             return Err(SdreError::NotFinite("state"));
+        }
+        match self.variant {
+            Variant::ComputedTorque => {
+                let (torque, d) = self.computed_torque(input, &q, &qd);
+                return finish(&torque, d, start);
+            }
+            Variant::Lqr => {
+                let (torque, d) = self.lqr(input, &interleave(&q, &qd), &q, &qd)?;
+                return finish(&torque, d, start);
+            }
+            _ => {}
         }
         let (a, b, e, grav) = self.sdc(&q, &qd)?;
         let qm = SMatrix::<f64, N, N>::from_diagonal(&self.q);
@@ -263,11 +283,7 @@ where
         if sol.abscissa >= 0.0 {
             return Err(SdreError::Unstable(sol.abscissa));
         }
-        let mut x = SVector::<f64, N>::zeros();
-        for k in 0..J {
-            x[2 * k] = q[k];
-            x[2 * k + 1] = qd[k];
-        }
+        let x = interleave(&q, &qd);
         let (p, g) = if self.variant == Variant::Infinite {
             self.history = (known + 1).min(3);
             let (z, _) = state_point::<N>(input.z);
@@ -279,23 +295,46 @@ where
             self.finite_horizon(input, &acl, &pss, &e, known)?
         };
         let u = -(b.transpose() * (p * x - g)).component_mul(&self.r_inv);
-        let torque = u + grav;
-        if !torque.iter().all(|v| v.is_finite()) {
-            return Err(SdreError::NotFinite("torque"));
-        }
-        let mut out = StepOutput::default();
-        for k in 0..J {
-            out.tau[k] = torque[k];
-        }
-        out.diagnostics = Diagnostics {
+        let diagnostics = Diagnostics {
             abscissa: sol.abscissa,
             residual: sol.residual,
-            solve_ns: start.elapsed().as_nanos() as u64,
+            solve_ns: 0,
             newton_iterations: sol.iterations,
             cold_start: sol.cold_start,
         };
-        Ok(out)
+        finish(&(u + grav), diagnostics, start)
     }
+}
+
+/// The state vector x = [q1, q̇1, q2, q̇2, …].
+fn interleave<const J: usize, const N: usize>(
+    q: &SVector<f64, J>,
+    qd: &SVector<f64, J>,
+) -> SVector<f64, N> {
+    let mut x = SVector::<f64, N>::zeros();
+    for k in 0..J {
+        x[2 * k] = q[k];
+        x[2 * k + 1] = qd[k];
+    }
+    x
+}
+
+/// The step's output: the torques if finite, with the diagnostics and the step's wall time.
+fn finish<const J: usize>(
+    torque: &SVector<f64, J>,
+    mut diagnostics: Diagnostics,
+    start: Instant,
+) -> Result<StepOutput, SdreError> {
+    if !torque.iter().all(|v| v.is_finite()) {
+        return Err(SdreError::NotFinite("torque"));
+    }
+    let mut out = StepOutput::default();
+    for k in 0..J {
+        out.tau[k] = torque[k];
+    }
+    diagnostics.solve_ns = start.elapsed().as_nanos() as u64;
+    out.diagnostics = diagnostics;
+    Ok(out)
 }
 
 /// A tracker for any supported joint count (one per process, so the size spread of the
