@@ -63,6 +63,9 @@ pub enum Command {
     /// Install the five binaries and the deployment kit (systemd units, logind drop-in, limits,
     /// udev rule) on this machine.
     Install(crate::install::InstallArgs),
+    /// Every controller variant on the same case, in-process: one table, JSON, CSV and
+    /// overlaid figures; `--robustness` adds a table of errors on a set of wrong plants.
+    Compare(crate::compare::CompareArgs),
     /// Latency benchmarks.
     Bench(crate::bench::BenchArgs),
     /// The echo side of `hand bench ipc` (started by it).
@@ -126,6 +129,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Soak(args) => crate::soak::soak(args),
         Command::Record(args) => crate::record_cmd::record(args),
         Command::Install(args) => crate::install::install(&args),
+        Command::Compare(args) => crate::compare::compare(&args),
         Command::Bench(b) => match b.what {
             crate::bench::BenchWhat::Ipc(a) => {
                 crate::bench::ipc::check(&a).map_err(usage)?;

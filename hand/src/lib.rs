@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod compare;
 pub mod failure;
 pub mod hand_summary;
 pub mod inprocess;

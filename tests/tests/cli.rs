@@ -364,3 +364,73 @@ fn stream_ks(path: &std::path::Path, col: usize) -> Vec<u64> {
     ks.sort_unstable();
     ks
 }
+
+#[test]
+fn compare_lists_every_requested_variant_in_its_table_json_and_csv() {
+    let dir = scratch("compare");
+    let cfg = hand_tests::config_copy(&dir, "thumb-sine-preview", 2.0);
+    let out = dir.join("cmp");
+    let o = hand()
+        .args([
+            "compare",
+            "--config",
+            &cfg,
+            "--variants",
+            "preview,computed-torque,lqr",
+        ])
+        .arg("--robustness")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    let lines = v["lines"].as_array().unwrap();
+    // Three variants × two joints, in the order asked.
+    let names: Vec<&str> = lines
+        .iter()
+        .map(|l| l["variant"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "preview",
+            "preview",
+            "computed-torque",
+            "computed-torque",
+            "lqr",
+            "lqr"
+        ]
+    );
+    for l in lines {
+        assert!(l["max_error_deg"].as_f64().unwrap().is_finite(), "{l}");
+        assert!(l["peak_torque_rate_nm_s"].as_f64().unwrap() > 0.0, "{l}");
+        assert!(text.contains(l["variant"].as_str().unwrap()));
+    }
+    assert_eq!(v["settings"]["bench"], "compare");
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 7, "{csv}");
+    // Ten wrong plants × three variants, each with a figure.
+    assert_eq!(v["robustness"].as_array().unwrap().len(), 30);
+    let robust = std::fs::read_to_string(out.join("robustness.csv")).unwrap();
+    assert_eq!(robust.lines().count(), 31);
+    assert!(
+        text.contains("mass +20%") && text.contains("delay 1"),
+        "{text}"
+    );
+    for f in ["errors.png", "torques.png"] {
+        assert!(
+            std::fs::metadata(out.join(f)).unwrap().len() > 10_000,
+            "{f}"
+        );
+    }
+    // An unknown variant is bad usage naming the choices.
+    let bad = hand()
+        .args(["compare", "--config", &cfg, "--variants", "pid"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("computed-torque"));
+}

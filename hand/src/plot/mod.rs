@@ -111,7 +111,33 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+pub(crate) type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+
+/// The `i`-th of a set of distinguishable line colours.
+pub(crate) fn color(i: usize) -> RGBColor {
+    const PALETTE: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+    ];
+    PALETTE[i % PALETTE.len()]
+}
+
+/// A figure of one panel per joint, each with several series (the built-in font registered).
+pub(crate) fn figure(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    joints: &[Vec<Series>],
+) -> Result<()> {
+    register_font()?;
+    panels(path, title, y_label, joints)
+}
 
 /// One panel per joint, each with several series.
 fn panels(path: &Path, title: &str, y_label: &str, joints: &[Vec<Series>]) -> Result<()> {
