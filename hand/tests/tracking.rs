@@ -112,6 +112,47 @@ fn computed_torque_with_the_exact_model_tracks_a_reachable_reference_to_a_hundre
     );
 }
 
+/// Per joint: max error (°) over t ≥ 1 s and peak torque (N m).
+fn joints(cfg: &Config, variant: Variant) -> Vec<(f64, f64)> {
+    let mut c = cfg.clone();
+    c.variant = variant;
+    let s = run(&c);
+    s.joints
+        .iter()
+        .map(|j| (j.max_error_deg, j.peak_torque_nm))
+        .collect()
+}
+
+#[test]
+fn computed_torque_holds_a_tenth_of_a_degree_within_preview_torques_on_every_case() {
+    let grasp = config::load_hand(
+        format!("{}/../configs/hand-grasp.toml", env!("CARGO_MANIFEST_DIR")).as_ref(),
+    )
+    .unwrap();
+    let mut cases: Vec<Config> = [
+        "thumb-sine-preview",
+        "thumb-cubic-preview",
+        "index-sine-preview",
+        "index-cubic-preview",
+    ]
+    .iter()
+    .map(|n| load(n))
+    .collect();
+    cases.extend(grasp.fingers);
+    for cfg in &cases {
+        let preview = joints(cfg, Variant::Preview);
+        let ct = joints(cfg, Variant::ComputedTorque);
+        for (j, ((e, tau), (_, tau_preview))) in ct.iter().zip(&preview).enumerate() {
+            let case = format!("{} {} joint {}", cfg.name, cfg.finger_name, j + 1);
+            assert!(*e <= 0.1, "{case}: max error {e:.4}°");
+            assert!(
+                *tau <= 1.2 * tau_preview,
+                "{case}: peak torque {tau:.5} N m > 1.2 × preview's {tau_preview:.5}"
+            );
+        }
+    }
+}
+
 #[test]
 fn lockstep_repeats_bit_for_bit() {
     let cfg = load("index-cubic-preview");

@@ -14,7 +14,7 @@ use crate::model::{Dynamics, Finger, MAX_JOINTS};
 use crate::reference::RefPoint;
 
 mod baseline;
-pub use baseline::{LqrGain, CT_BANDWIDTH};
+pub use baseline::{CtStart, LqrGain, CT_BANDWIDTH, CT_BLEND};
 
 /// Cost weights in SI, diagonal, state order for Q and F (x = [q1, q̇1, q2, q̇2, …]).
 #[derive(Debug, Clone, PartialEq)]
@@ -102,6 +102,8 @@ pub struct Tracker<const J: usize, const N: usize, const M: usize, const K: usiz
     lyap_d: LyapCache<N, K>,
     /// The `lqr` baseline's gain, once computed.
     lqr: Option<LqrGain<J, N>>,
+    /// Where the `computed-torque` baseline started.
+    ct_start: Option<CtStart<J>>,
 }
 
 /// Quadratic extrapolation from the newest three values (fewer when fewer are known).
@@ -146,6 +148,7 @@ where
             lyap_newton: LyapCache::new(),
             lyap_d: LyapCache::new(),
             lqr: None,
+            ct_start: None,
         }
     }
 
@@ -158,6 +161,7 @@ where
     pub fn reset(&mut self) {
         self.history = 0;
         self.lqr = None;
+        self.ct_start = None;
         self.lyap_newton.invalidate();
         self.lyap_d.invalidate();
     }
