@@ -91,6 +91,9 @@ fn the_baselines_track_the_thesis_cases_within_their_bounds() {
         assert!(e <= ct, "{name}: computed-torque {e:.4}° > {ct}°");
         let e = worst(name, Variant::Lqr);
         assert!(e <= lqr, "{name}: lqr {e:.4}° > {lqr}°");
+        // Along the reference: 0.0194 / 0.0147 / 0.0321 / 0.0246° measured.
+        let e = worst(name, Variant::Feedforward);
+        assert!(e <= 0.05, "{name}: feedforward {e:.4}° > 0.05°");
     }
 }
 

@@ -28,18 +28,21 @@ pub enum Variant {
     /// Baseline: the model's inverse dynamics with PD on the error (no Riccati equation).
     #[serde(rename = "computed-torque")]
     ComputedTorque,
+    /// Baseline: the model's inverse dynamics along the reference with PD on the error.
+    Feedforward,
     /// Baseline: one LQ gain from the model at the reference's start, never recomputed.
     Lqr,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 7] = [
+    pub const ALL: [Variant; 8] = [
         Variant::Thesis,
         Variant::Exact,
         Variant::Preview,
         Variant::Infinite,
         Variant::Regulator,
         Variant::ComputedTorque,
+        Variant::Feedforward,
         Variant::Lqr,
     ];
     pub fn name(self) -> &'static str {
@@ -50,6 +53,7 @@ impl Variant {
             Variant::Infinite => "infinite",
             Variant::Regulator => "regulator",
             Variant::ComputedTorque => "computed-torque",
+            Variant::Feedforward => "feedforward",
             Variant::Lqr => "lqr",
         }
     }

@@ -8,6 +8,10 @@
 //!   is: over the first [`CT_BLEND`] seconds it tracks z + δ, where δ joins the initial error
 //!   (angle and rate) to zero with a cubic Hermite segment, so the PD sees no step in the error
 //!   at the start (which otherwise costs a torque kick of 2ω M per rad/s of initial rate error).
+//! * `feedforward`: the same PD and start on the inverse dynamics *along the reference*,
+//!   τ = M(z)(z̈ + Kd ė + Kp e) + (C(z, ż) + diag(b)) ż + G(z): the model is evaluated where
+//!   the finger should be, not where it is (the PD gains scaled by M(z) place the poles of the
+//!   error dynamics linearised about the reference at −ω).
 //! * `lqr`: one LQ gain, from the SDC model frozen at the first step's reference (z(0), at
 //!   rest) with the configured Q and R, never recomputed: u = −R⁻¹ B₀ᵀ P₀ (x − x_ref) and
 //!   τ = u + G(q) (gravity cancelled at the measured state, as the SDRE variants do).
@@ -83,6 +87,17 @@ where
         });
         let (d, dd, ddd) = start.offset(input.t);
         let (z, zd, zdd) = (z + d, zd + dd, zdd + ddd);
+        if self.variant == crate::sdre::Variant::Feedforward {
+            // Along the reference: M(z)(z̈ + Kd ė + Kp e) + (C(z, ż) + diag(b)) ż + G(z).
+            let w = CT_BANDWIDTH;
+            let v = zdd + (zd - qd) * (2.0 * w) + (z - q) * (w * w);
+            let (m, c, g) = self.dynamics.terms(&z, &zd);
+            let diagnostics = Diagnostics {
+                abscissa: -w,
+                ..Diagnostics::default()
+            };
+            return (m * v + c * zd + g, diagnostics);
+        }
         let w = CT_BANDWIDTH;
         let v = zdd + (zd - qd) * (2.0 * w) + (z - q) * (w * w);
         let (m, c, g) = self.dynamics.terms(q, qd);

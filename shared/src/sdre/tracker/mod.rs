@@ -243,9 +243,11 @@ where
                 let (ia, ib) = preview_integrals(&hz, &self.q, input.preview, input.spacing)?;
                 hz.g_from(&fzf, &ia, &ib)
             }
-            Variant::Regulator | Variant::Infinite | Variant::ComputedTorque | Variant::Lqr => {
-                SVector::<f64, N>::zeros()
-            }
+            Variant::Regulator
+            | Variant::Infinite
+            | Variant::ComputedTorque
+            | Variant::Feedforward
+            | Variant::Lqr => SVector::<f64, N>::zeros(),
         };
         Ok((hz.p, g))
     }
@@ -259,7 +261,7 @@ where
             return Err(SdreError::NotFinite("state"));
         }
         match self.variant {
-            Variant::ComputedTorque => {
+            Variant::ComputedTorque | Variant::Feedforward => {
                 let (torque, d) = self.computed_torque(input, &q, &qd);
                 return finish(&torque, d, start);
             }
