@@ -59,7 +59,6 @@ impl std::fmt::Display for Arg {
 /// One line to log: `text` with each `{}` replaced by the next argument.
 #[derive(Debug, Clone, Copy)]
 pub struct Notice {
-    pub warn: bool,
     pub text: &'static str,
     pub args: [Option<Arg>; 4],
 }
@@ -70,18 +69,7 @@ impl Notice {
         for (slot, v) in a.iter_mut().zip(args) {
             *slot = Some(*v);
         }
-        Notice {
-            warn: true,
-            text,
-            args: a,
-        }
-    }
-
-    pub fn info(text: &'static str, args: &[Arg]) -> Notice {
-        Notice {
-            warn: false,
-            ..Notice::warn(text, args)
-        }
+        Notice { text, args: a }
     }
 
     /// The text with its arguments in place (a `{}` without an argument stays as it is).
@@ -147,12 +135,9 @@ pub fn flush() {
     }
 }
 
+/// Every loop notice is a warning (what a loop has to say is something going wrong).
 fn log(n: &Notice) {
-    if n.warn {
-        tracing::warn!("{}", n.render());
-    } else {
-        tracing::info!("{}", n.render());
-    }
+    tracing::warn!("{}", n.render());
 }
 
 #[cfg(test)]
@@ -166,7 +151,7 @@ mod tests {
             &[Arg::name("index"), Arg::Str("track"), Arg::Str("hold")],
         );
         assert_eq!(n.render(), "finger index: outputs track → hold after {} s");
-        let n = Notice::info(
+        let n = Notice::warn(
             "{} rejected: {}",
             &[Arg::Count(3), Arg::Fault(Fault::Stale)],
         );
