@@ -105,8 +105,8 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let (cfg, bus) = setup(ProcessKind::Controller, args)?;
     let (node, cleaned) = ipc::node(&bus, ProcessKind::Controller)?;
     let mut ports = Ports {
-        references: Inlet::open(&node, &bus, Stream::Reference, 1)?,
-        states: Inlet::open(&node, &bus, Stream::State, 1)?,
+        references: Inlet::open_for(&node, &bus, Stream::Reference, 1, cfg.wake)?,
+        states: Inlet::open_for(&node, &bus, Stream::State, 1, cfg.wake)?,
         commands: Outlet::open(&node, &bus, Stream::Command)?,
         limits: Limits::of(&cfg.finger),
         references_rejected: Rejections::default(),
@@ -239,12 +239,36 @@ fn run_loop(
             received_ns,
             misses: *misses,
         };
-        drop(sample);
         publish(ports, &answer, &out)?;
+        ahead(controller, sample, &x, &out.tau, period_ns);
         if k >= last_k {
             return Ok(true);
         }
     }
+}
+
+/// The next period's gains while waiting for it (`predicted`; nothing otherwise): set up now,
+/// solved half a period on in realtime, when the stages after this one (the plant or bridge
+/// answering the command) are done with the machine. On a box with fewer cores than processes
+/// a solve right after the command would delay them. The sample is released before the wait.
+fn ahead(
+    controller: &mut Controller,
+    sample: Received<ReferenceSample>,
+    x: &Known,
+    tau: &[f64],
+    period_ns: u64,
+) {
+    if !controller.computes_ahead() {
+        return;
+    }
+    let r = sample.payload();
+    controller.plan(r, &x.q, &x.qd, tau);
+    let scheduled_ns = r.scheduled_ns;
+    drop(sample);
+    if scheduled_ns != 0 {
+        shared::clock::sleep_until(scheduled_ns + period_ns / 2);
+    }
+    controller.solve_ahead();
 }
 
 /// Count a failed step's rejected reference, and say why the first step failed.

@@ -141,6 +141,14 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 let report = crate::bench::chain::run(&a)?;
                 crate::bench::write_json(&a.json, &report).map_err(runtime)
             }
+            crate::bench::BenchWhat::Step(a) => {
+                let report = crate::bench::step::run(&a)?;
+                crate::bench::write_json(&a.json, &report).map_err(runtime)
+            }
+            crate::bench::BenchWhat::Scale(a) => {
+                let report = crate::bench::scale::run(&a)?;
+                crate::bench::write_json(&a.json, &report).map_err(runtime)
+            }
         },
         Command::BenchPeer(a) => crate::bench::peer::run(&a).map_err(runtime),
         Command::Plot { run_dir } => plot(&run_dir),

@@ -80,6 +80,7 @@ impl<'c> Chain<'c> {
             diagnostics: out.diagnostics,
             flags: out.flags,
         };
+        self.controller.ahead(r, &p.q, &p.qd, &out.tau);
         self.command.k = self.k;
         self.command.tau = out.tau;
         self.plant.step(&self.command)?;

@@ -9,6 +9,7 @@ use crate::run_files::{Record, StreamFiles, Written};
 use anyhow::Result;
 use serde::Serialize;
 use shared::clock::monotonic_ns;
+use shared::config::Wake;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
 use shared::model::MAX_JOINTS;
 use shared::msg::{CommandSample, ReferenceSample, ServoSample, Stamp, StateSample};
@@ -207,14 +208,22 @@ pub struct Recorded {
 impl Recorder {
     /// Subscribe before the process set starts, so nothing is missed, and start writing the
     /// stream files into `dir`; with `servo` (runs with the servo bridge) the bridge's frames
-    /// too.
-    pub fn open(bus: &Bus, dir: &Path, joints: usize, servo: bool) -> Result<Self> {
+    /// too. The recorder of a set that wakes by `event` waits on the command stream's events;
+    /// of one that spins it polls (it adds no listener its publishers would signal).
+    pub fn open(bus: &Bus, dir: &Path, joints: usize, servo: bool, wake: Wake) -> Result<Self> {
         let (node, _) = ipc::named_node(&format!("{}/hand-recorder", bus.prefix))?;
-        let refs = Inlet::open(&node, bus, Stream::Reference, RECORD_BUFFER)?;
-        let states = Inlet::open(&node, bus, Stream::State, RECORD_BUFFER)?;
-        let cmds = Inlet::open(&node, bus, Stream::Command, RECORD_BUFFER)?;
+        let poll = Wake::Spin;
+        let refs = Inlet::open_for(&node, bus, Stream::Reference, RECORD_BUFFER, poll)?;
+        let states = Inlet::open_for(&node, bus, Stream::State, RECORD_BUFFER, poll)?;
+        let cmds = Inlet::open_for(&node, bus, Stream::Command, RECORD_BUFFER, wake)?;
         let servo_inlet = match servo {
-            true => Some(Inlet::open(&node, bus, Stream::Servo, RECORD_BUFFER)?),
+            true => Some(Inlet::open_for(
+                &node,
+                bus,
+                Stream::Servo,
+                RECORD_BUFFER,
+                poll,
+            )?),
             false => None,
         };
         Self::assemble(node, (refs, states, cmds), servo_inlet, dir, joints)

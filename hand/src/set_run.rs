@@ -178,7 +178,8 @@ fn open_recorders(hand: &Hand, out: &Path, servo: bool) -> Result<Vec<Recorder>,
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))
             .map_err(runtime)?;
-        recorders.push(Recorder::open(&bus_of(f), &dir, f.joints(), servo).map_err(runtime)?);
+        recorders
+            .push(Recorder::open(&bus_of(f), &dir, f.joints(), servo, f.wake).map_err(runtime)?);
     }
     Ok(recorders)
 }

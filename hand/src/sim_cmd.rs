@@ -38,6 +38,9 @@ pub struct SimArgs {
     /// Override the configuration's controller variant.
     #[arg(long)]
     pub variant: Option<Variant>,
+    /// measured | predicted: override `controller.schedule` (when the SDRE is solved).
+    #[arg(long)]
+    pub schedule: Option<config::Schedule>,
     /// With --in-process: the finger of a hand of several to run alone.
     #[arg(long)]
     pub finger: Option<String>,
@@ -46,12 +49,13 @@ pub struct SimArgs {
 /// One paragraph describing a configuration.
 pub fn describe_config(cfg: &Config) -> String {
     format!(
-        "{}: {} finger ({} joints), {} reference, variant {}, period {} s, duration {} s ({} periods), preview {} points × {} s, {} mode",
+        "{}: {} finger ({} joints), {} reference, variant {} ({} schedule), period {} s, duration {} s ({} periods), preview {} points × {} s, {} mode",
         cfg.name,
         cfg.finger_name,
         cfg.joints(),
         cfg.reference_name,
         cfg.variant.name(),
+        cfg.prediction.schedule.name(),
         cfg.period,
         cfg.duration,
         cfg.steps(),
@@ -72,6 +76,7 @@ pub(crate) fn resolve_hand(args: &SimArgs) -> Result<Hand, Failure> {
         mode: args.mode,
         wake: args.wake,
         variant: args.variant,
+        schedule: args.schedule,
     };
     hand.apply(&o, Path::new("the command line"))
         .map_err(usage)?;

@@ -99,6 +99,7 @@ fn resolve(args: &SoakArgs) -> Result<config::Config, Failure> {
         prefix: args.prefix.clone(),
         out: None,
         variant: None,
+        schedule: None,
         finger: None,
     };
     let cfg = crate::sim_cmd::resolve(&sim)?;

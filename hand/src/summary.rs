@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use crate::inprocess::Row;
+use shared::msg::CommandFlags;
 
 /// Tracking figures of one joint; angles in degrees, torque in N m.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -37,6 +38,10 @@ pub struct Summary {
     pub max_riccati_residual: f64,
     /// Steps that needed the sign function (no usable warm start).
     pub cold_starts: usize,
+    /// Steps answered from gains computed ahead (`controller.schedule = "predicted"`), and
+    /// steps that had such gains but solved again (state beyond the tolerances).
+    pub ahead_used: usize,
+    pub recomputed: usize,
 }
 
 /// What the run is, for the summary's header.
@@ -71,6 +76,8 @@ pub struct SummaryAcc {
     abscissa: f64,
     residual: f64,
     cold_starts: usize,
+    ahead_used: usize,
+    recomputed: usize,
 }
 
 impl SummaryAcc {
@@ -90,6 +97,8 @@ impl SummaryAcc {
             abscissa: f64::NEG_INFINITY,
             residual: 0.0,
             cold_starts: 0,
+            ahead_used: 0,
+            recomputed: 0,
         }
     }
 
@@ -112,6 +121,8 @@ impl SummaryAcc {
         self.abscissa = self.abscissa.max(r.diagnostics.abscissa);
         self.residual = self.residual.max(r.diagnostics.residual);
         self.cold_starts += r.diagnostics.cold_start as usize;
+        self.ahead_used += r.flags.contains(CommandFlags::AHEAD) as usize;
+        self.recomputed += r.flags.contains(CommandFlags::RECOMPUTED) as usize;
         self.periods += 1;
         self.last = Some(*r);
     }
@@ -156,6 +167,8 @@ impl SummaryAcc {
             max_closed_loop_real_part: self.abscissa,
             max_riccati_residual: self.residual,
             cold_starts: self.cold_starts,
+            ahead_used: self.ahead_used,
+            recomputed: self.recomputed,
         }
     }
 }
@@ -183,6 +196,12 @@ impl Summary {
             self.max_riccati_residual,
             self.cold_starts
         );
+        if self.ahead_used + self.recomputed > 0 {
+            s += &format!(
+                "gains computed ahead (predicted schedule): {} steps used them (the step above is then the control law alone), {} solved again (state beyond the prediction's tolerance)\n",
+                self.ahead_used, self.recomputed
+            );
+        }
         s
     }
 }

@@ -42,7 +42,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
                 waker: Waker::new(cfg),
                 absence: Absence::new(cfg),
             },
-            states: Inlet::<StateSample>::open(&node, bus, Stream::State, 1)?,
+            states: Inlet::<StateSample>::open_for(&node, bus, Stream::State, 1, cfg.wake)?,
             commands: Probe::<CommandSample>::open(&node, bus, Stream::Command)?,
             references: Outlet::<ReferenceSample>::open(&node, bus, Stream::Reference)?,
         });

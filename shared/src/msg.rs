@@ -137,6 +137,12 @@ impl CommandFlags {
     pub const STEP_FAILED: CommandFlags = CommandFlags(1);
     /// The command was published after the next period's deadline (realtime mode).
     pub const LATE: CommandFlags = CommandFlags(2);
+    /// The torques come from gains computed ahead at a predicted state
+    /// (`controller.schedule = "predicted"`).
+    pub const AHEAD: CommandFlags = CommandFlags(4);
+    /// Gains were computed ahead but not used (the state was beyond the prediction's
+    /// tolerance, or another reference came): the step solved again.
+    pub const RECOMPUTED: CommandFlags = CommandFlags(8);
 
     /// Whether every bit of `other` is set.
     pub fn contains(self, other: CommandFlags) -> bool {

@@ -75,6 +75,15 @@ fn bad_values_name_their_key() {
             "[controller]\npreview_spacing = 0.0\n",
             "controller.preview_spacing",
         ),
+        (
+            "[controller]\npredict_angle_tolerance = 0.0\n",
+            "controller.predict_angle_tolerance",
+        ),
+        (
+            "[controller]\npredict_rate_tolerance = 1e3\n",
+            "controller.predict_rate_tolerance",
+        ),
+        ("[controller]\nschedule = \"sometimes\"\n", "schedule"),
         ("[run]\nperiod = -0.001\n", "run.period"),
         ("[run]\nduration = 10.0005\n", "run.duration"),
         ("[run]\nplant_substeps = 0\n", "run.plant_substeps"),

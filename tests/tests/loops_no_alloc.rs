@@ -79,16 +79,20 @@ fn run_set(mode: &str, board: Option<BoardKind>) {
     ))
     .unwrap()
     .replace("duration = 10.0", "duration = 1.0")
-        + &board.map_or(String::new(), |b| {
-            format!(
-                "\n[servo]\nboard = \"{}\"\n",
-                if b == BoardKind::Maestro {
-                    "maestro"
-                } else {
-                    "ssc32"
-                }
-            )
-        });
+    // Gains computed ahead: the loop's most code (prediction, window, solve, law).
+    .replace(
+        "variant = \"preview\"",
+        "variant = \"preview\"\nschedule = \"predicted\"",
+    ) + &board.map_or(String::new(), |b| {
+        format!(
+            "\n[servo]\nboard = \"{}\"\n",
+            if b == BoardKind::Maestro {
+                "maestro"
+            } else {
+                "ssc32"
+            }
+        )
+    });
     let cfg = dir.join("c.toml");
     std::fs::write(&cfg, text).unwrap();
     let emulated = board.map(|b| EmulatedBoard::start(b, &dir.join("board.tty")).unwrap());

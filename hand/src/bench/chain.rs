@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, Context, Result};
 use clap::Args;
 use serde::Serialize;
-use shared::config::{self, Hand, Mode, Wake};
+use shared::config::{self, Fingers, Hand, Mode, Schedule, Wake};
 use shared::process::ProcessKind;
 
 use super::machine::{self, Machine};
@@ -36,6 +36,10 @@ pub struct LoopArgs {
     /// configuration's `ipc.wake`). Each runs in turn, the same way.
     #[arg(long, value_delimiter = ',')]
     pub wake: Vec<Wake>,
+    /// Controller schedules to compare, comma separated: measured, predicted (default: the
+    /// configuration's `controller.schedule`). Every wake-up runs with each.
+    #[arg(long, value_delimiter = ',')]
+    pub schedule: Vec<Schedule>,
     /// The servo bridge on a built-in emulated board (pseudo-terminal) in plant-sim's place:
     /// adds the bridge's serial write to the table.
     #[arg(long)]
@@ -55,6 +59,7 @@ pub struct LoopArgs {
 pub struct Trial {
     pub rate_hz: f64,
     pub wake: String,
+    pub schedule: String,
     /// plant-sim, or servo-bridge (emulated board).
     pub plant: String,
     pub passed: bool,
@@ -82,10 +87,28 @@ pub struct LoopReport {
 #[derive(Debug, Serialize)]
 pub struct MaxRate {
     pub wake: String,
+    pub schedule: String,
     pub max_rate_hz: Option<f64>,
 }
 
-fn configure(base: &Hand, args: &LoopArgs, rate: f64, wake: Wake) -> Result<Hand> {
+/// What a trial runs with besides its rate.
+#[derive(Debug, Clone, Copy)]
+struct Setting {
+    wake: Wake,
+    schedule: Schedule,
+}
+
+impl Setting {
+    /// The trial's name: the wake-up, then `-predicted` for that schedule.
+    fn name(&self) -> String {
+        match self.schedule {
+            Schedule::Measured => self.wake.name().to_string(),
+            Schedule::Predicted => format!("{}-predicted", self.wake.name()),
+        }
+    }
+}
+
+fn configure(base: &Hand, args: &LoopArgs, rate: f64, set: Setting) -> Result<Hand> {
     let cfg = base;
     if !(rate.is_finite() && rate > 0.0) {
         return Err(anyhow!("--rate must be positive, got {rate}"));
@@ -100,10 +123,16 @@ fn configure(base: &Hand, args: &LoopArgs, rate: f64, wake: Wake) -> Result<Hand
     src.run.period = 1.0 / rate;
     let steps = (args.duration * rate).round().max(1.0);
     src.run.duration = steps / rate;
-    src.ipc.wake = wake;
+    src.ipc.wake = set.wake;
     src.ipc.mode = Mode::Realtime;
     src.ipc.prefix = args.prefix.clone();
-    src.name = Some(format!("{}-{}hz-{}", cfg.name, rate.round(), wake.name()));
+    src.controller.schedule = set.schedule;
+    if let Some(Fingers::Many(list)) = src.finger.as_mut() {
+        for c in list.iter_mut().filter_map(|f| f.controller.as_mut()) {
+            c.schedule = set.schedule;
+        }
+    }
+    src.name = Some(format!("{}-{}hz-{}", cfg.name, rate.round(), set.name()));
     if args.priority > 0 {
         src.realtime.priority = Some(args.priority);
         src.realtime.lock_memory = Some(true);
@@ -120,9 +149,9 @@ fn trial(
     lock: &crate::prefix_lock::PrefixLock,
     dir: &std::path::Path,
     rate: f64,
-    wake: Wake,
+    set: Setting,
 ) -> Result<Trial, Failure> {
-    let hand = configure(base, args, rate, wake).map_err(crate::failure::usage)?;
+    let hand = configure(base, args, rate, set).map_err(crate::failure::usage)?;
     let cfg = hand.fingers[0].clone();
     let plant = if args.emulated_board {
         ProcessKind::ServoBridge
@@ -130,11 +159,12 @@ fn trial(
         ProcessKind::PlantSim
     };
     println!(
-        "== {rate} Hz for {} s, {} wake-up, {plant}",
+        "== {rate} Hz for {} s, {} wake-up, {} schedule, {plant}",
         cfg.duration,
-        wake.name()
+        set.wake.name(),
+        set.schedule.name()
     );
-    let out = dir.join(format!("{}hz-{}", rate.round(), wake.name()));
+    let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
     let report = if args.emulated_board {
         std::fs::create_dir_all(&out)
             .with_context(|| format!("creating {}", out.display()))
@@ -161,7 +191,8 @@ fn trial(
     }
     Ok(Trial {
         rate_hz: rate,
-        wake: wake.name().to_string(),
+        wake: set.wake.name().to_string(),
+        schedule: set.schedule.name().to_string(),
         plant: plant.to_string(),
         passed: misses == 0 && lost == 0 && missing == 0,
         deadline_misses: misses,
@@ -201,18 +232,27 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     } else {
         args.wake.clone()
     };
+    let schedules = if args.schedule.is_empty() {
+        vec![base.fingers[0].prediction.schedule]
+    } else {
+        args.schedule.clone()
+    };
     let mut trials = Vec::new();
     let mut max_rates = Vec::new();
     for wake in wakes {
-        if sim_cmd::interrupted() {
-            break;
-        }
-        let found = search(&base, args, &lock, &dir, wake, &mut trials)?;
-        if args.find_max_rate {
-            max_rates.push(MaxRate {
-                wake: wake.name().to_string(),
-                max_rate_hz: found,
-            });
+        for &schedule in &schedules {
+            if sim_cmd::interrupted() {
+                break;
+            }
+            let set = Setting { wake, schedule };
+            let found = search(&base, args, &lock, &dir, set, &mut trials)?;
+            if args.find_max_rate {
+                max_rates.push(MaxRate {
+                    wake: wake.name().to_string(),
+                    schedule: schedule.name().to_string(),
+                    max_rate_hz: found,
+                });
+            }
         }
     }
     print_trials(args, &trials, &max_rates);
@@ -232,7 +272,7 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
 /// The table of every trial (a row per finger for a hand of several), and the highest clean
 /// rate per wake-up when searched.
 fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
-    println!("rate [Hz]  wake-up  finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
+    println!("rate [Hz]  wake-up  schedule   finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
     for t in trials {
         let rows: Vec<&Report> = if t.fingers.is_empty() {
             vec![&t.report]
@@ -246,12 +286,12 @@ fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
     for m in max_rates {
         match m.max_rate_hz {
             Some(r) => println!(
-                "{} wake-up: highest rate with no deadline miss and no loss: {r} Hz",
-                m.wake
+                "{} wake-up, {} schedule: highest rate with no deadline miss and no loss: {r} Hz",
+                m.wake, m.schedule
             ),
             None => println!(
-                "{} wake-up: no rate from {} Hz up passed",
-                m.wake, args.rate
+                "{} wake-up, {} schedule: no rate from {} Hz up passed",
+                m.wake, m.schedule, args.rate
             ),
         }
     }
@@ -277,9 +317,10 @@ fn print_row(args: &LoopArgs, t: &Trial, r: &Report) {
     let misses: u64 = r.streams.iter().map(|s| s.deadline_misses).sum();
     let lost: u64 = r.streams.iter().map(|s| s.lost + s.lost_by_consumer).sum();
     println!(
-        "{:>9}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
+        "{:>9}  {:>7}  {:>9}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
         t.rate_hz,
         t.wake,
+        t.schedule,
         r.summary.finger,
         t.passed,
         misses,
@@ -294,18 +335,18 @@ fn search(
     args: &LoopArgs,
     lock: &crate::prefix_lock::PrefixLock,
     dir: &std::path::Path,
-    wake: Wake,
+    set: Setting,
     trials: &mut Vec<Trial>,
 ) -> Result<Option<f64>, Failure> {
     let mut max_rate = None;
     if !args.find_max_rate {
-        trials.push(trial(base, args, lock, dir, args.rate, wake)?);
+        trials.push(trial(base, args, lock, dir, args.rate, set)?);
     } else {
         let mut lo: Option<f64> = None;
         let mut hi: Option<f64> = None;
         let mut rate = args.rate;
         while hi.is_none() && rate <= 100_000.0 && !sim_cmd::interrupted() {
-            let t = trial(base, args, lock, dir, rate, wake)?;
+            let t = trial(base, args, lock, dir, rate, set)?;
             if t.passed {
                 lo = Some(rate);
                 rate *= 2.0;
@@ -323,7 +364,7 @@ fn search(
                 if mid <= l || mid >= h {
                     break;
                 }
-                let t = trial(base, args, lock, dir, mid, wake)?;
+                let t = trial(base, args, lock, dir, mid, set)?;
                 if t.passed {
                     l = mid;
                 } else {

@@ -15,7 +15,7 @@ use shared::config::Wake;
 use shared::msg::{CommandSample, ReferenceSample};
 
 use super::machine::{self, Machine};
-use super::transport::{Endpoint, Iox, Kind, Payload, Socket, STOP};
+use super::transport::{Bare, Endpoint, Iox, Kind, Payload, Socket, STOP};
 
 #[derive(Debug, Args, Serialize)]
 pub struct IpcArgs {
@@ -38,6 +38,10 @@ pub struct IpcArgs {
     /// SCHED_FIFO priority for both processes (0: normal scheduling).
     #[arg(long, default_value_t = 0)]
     pub priority: u8,
+    /// Also measure the floor: iceoryx2 bare (its own services, no user header, no checks, no
+    /// events in spin), after the project's transport in the same run (`iceoryx2-bare`).
+    #[arg(long)]
+    pub floor: bool,
     /// Pin the client to CPU 0 and the peer to CPU 1.
     #[arg(long)]
     pub pin: bool,
@@ -86,6 +90,18 @@ fn measure(ep: &mut dyn Endpoint, warmup: usize, samples: usize) -> Result<(Stag
     Ok((one, rtt))
 }
 
+/// Wait up to 5 s for the iceoryx2 peer to connect.
+fn connect(connected: impl Fn() -> bool) -> Result<()> {
+    let start = std::time::Instant::now();
+    while !connected() {
+        if start.elapsed().as_secs() > 5 {
+            return Err(anyhow!("the iceoryx2 bench peer did not connect"));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    Ok(())
+}
+
 /// The client's side of one case against a started peer: the one-way and round-trip
 /// latencies.
 fn client<P: Payload>(
@@ -99,13 +115,14 @@ fn client<P: Payload>(
     match kind {
         Kind::Iceoryx2 => {
             let mut ep = Iox::<P>::open(name, true, wake)?;
-            let start = std::time::Instant::now();
-            while !ep.connected() {
-                if start.elapsed().as_secs() > 5 {
-                    return Err(anyhow!("the iceoryx2 bench peer did not connect"));
-                }
-                std::thread::sleep(std::time::Duration::from_millis(1));
-            }
+            connect(|| ep.connected())?;
+            let r = measure(&mut ep, args.warmup, args.samples);
+            ep.send(STOP)?;
+            r
+        }
+        Kind::Bare => {
+            let mut ep = Bare::<P>::open(name, true, wake)?;
+            connect(|| ep.connected())?;
             let r = measure(&mut ep, args.warmup, args.samples);
             ep.send(STOP)?;
             r
@@ -144,7 +161,7 @@ fn run_case<P: Payload>(
 ) -> Result<Case> {
     let exe = std::env::current_exe().context("locating the hand executable")?;
     let name = match kind {
-        Kind::Iceoryx2 => format!("bench-{}", std::process::id()),
+        Kind::Iceoryx2 | Kind::Bare => format!("bench-{}", std::process::id()),
         _ => {
             let d = std::env::temp_dir().join(format!("hand-bench-{}", std::process::id()));
             std::fs::create_dir_all(&d)?;
@@ -194,7 +211,7 @@ fn run_case<P: Payload>(
     let size = std::mem::size_of::<P>();
     let result = client::<P>(args, kind, wake, &name, &ready);
     let status = peer.wait()?;
-    if kind != Kind::Iceoryx2 {
+    if !matches!(kind, Kind::Iceoryx2 | Kind::Bare) {
         let _ = std::fs::remove_dir_all(&name);
     }
     let (one, rtt) = result?;
@@ -243,11 +260,18 @@ pub fn check(args: &IpcArgs) -> Result<()> {
 pub fn run(args: &IpcArgs) -> Result<IpcReport> {
     check(args)?;
     let meta = crate::meta::BenchMeta::bench("ipc", args);
-    let kinds: Vec<Kind> = args
+    let mut kinds: Vec<Kind> = args
         .transports
         .split(',')
         .map(|s| Kind::parse(s.trim()))
         .collect::<Result<_>>()?;
+    if args.floor && !kinds.contains(&Kind::Bare) {
+        let at = kinds
+            .iter()
+            .position(|k| *k == Kind::Iceoryx2)
+            .map_or(0, |i| i + 1);
+        kinds.insert(at, Kind::Bare);
+    }
     let wakes: Vec<Wake> = args
         .wake
         .split(',')
@@ -329,6 +353,13 @@ impl IpcReport {
                     .iter()
                     .find(|c| c.transport == t && c.wake == wake)
             };
+            if let (Some(i), Some(b)) = (find("iceoryx2"), find("iceoryx2-bare")) {
+                s += &format!(
+                    "{wake}: iceoryx2 (the project's transport) / iceoryx2-bare (the floor) one-way: {:.2}× at p50, {:.2}× at p99\n",
+                    i.one_way.p50_us / b.one_way.p50_us,
+                    i.one_way.p99_us / b.one_way.p99_us
+                );
+            }
             if let (Some(i), Some(u)) = (find("iceoryx2"), find("unix-socket")) {
                 s += &format!(
                     "{wake}: unix-socket / iceoryx2 one-way: {:.2}× at p50, {:.2}× at p99\n",

@@ -1,9 +1,12 @@
-//! `hand bench`: latency benchmarks of the transport (`ipc`) and of the whole chain (`loop`).
+//! `hand bench`: latency benchmarks of the transport (`ipc`), of the whole chain (`loop`) and
+//! of the controller step part by part (`step`), and how they grow (`scale`).
 
 pub mod chain;
 pub mod ipc;
 pub mod machine;
 pub mod peer;
+pub mod scale;
+pub mod step;
 pub mod transport;
 
 use std::path::PathBuf;
@@ -24,6 +27,12 @@ pub enum BenchWhat {
     /// The real process set in realtime mode at a rate: the per-stage latency table, deadline
     /// misses, lost samples; `--find-max-rate` searches the highest clean rate.
     Loop(chain::LoopArgs),
+    /// Where a controller step spends its time, part by part, at the states of a real run,
+    /// for the `measured` and `predicted` schedules.
+    Step(step::StepArgs),
+    /// How the cost grows: the step against joints, lockstep throughput against fingers, and
+    /// the highest clean realtime rate of the hand, with a figure of each.
+    Scale(scale::ScaleArgs),
 }
 
 /// Where to write the JSON report, if asked.

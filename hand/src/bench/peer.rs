@@ -9,7 +9,7 @@ use shared::clock::monotonic_ns;
 use shared::config::Wake;
 use shared::msg::{CommandSample, ReferenceSample};
 
-use super::transport::{Endpoint, Iox, Kind, Payload, Socket, STOP};
+use super::transport::{Bare, Endpoint, Iox, Kind, Payload, Socket, STOP};
 
 #[derive(Debug, Args)]
 pub struct PeerArgs {
@@ -45,6 +45,12 @@ fn run_typed<P: Payload>(args: &PeerArgs, kind: Kind) -> Result<()> {
     match kind {
         Kind::Iceoryx2 => {
             let mut ep = Iox::<P>::open(&args.name, false, args.wake)?;
+            println!("ready");
+            std::io::stdout().flush()?;
+            echo(&mut ep)
+        }
+        Kind::Bare => {
+            let mut ep = Bare::<P>::open(&args.name, false, args.wake)?;
             println!("ready");
             std::io::stdout().flush()?;
             echo(&mut ep)

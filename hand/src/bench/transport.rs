@@ -10,8 +10,9 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
+use iceoryx2::service::port_factory::PortFactory as _;
 use shared::config::Wake;
-use shared::ipc::{Bus, Inlet, Outlet, Stream};
+use shared::ipc::{Bus, Inlet, Outlet, Stream, Svc};
 use shared::msg::{CommandSample, ReferenceSample};
 
 /// A payload type for the benchmark, with two u64 fields that carry the stamps.
@@ -47,15 +48,18 @@ impl Payload for ReferenceSample {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
     Iceoryx2,
+    /// iceoryx2 without the project's transport: the floor (`--floor`).
+    Bare,
     Uds,
     Udp,
 }
 
 impl Kind {
-    pub const ALL: [Kind; 3] = [Kind::Iceoryx2, Kind::Uds, Kind::Udp];
+    pub const ALL: [Kind; 4] = [Kind::Iceoryx2, Kind::Bare, Kind::Uds, Kind::Udp];
     pub fn name(self) -> &'static str {
         match self {
             Kind::Iceoryx2 => "iceoryx2",
+            Kind::Bare => "iceoryx2-bare",
             Kind::Uds => "unix-socket",
             Kind::Udp => "udp-loopback",
         }
@@ -65,7 +69,7 @@ impl Kind {
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
-                anyhow!("unknown transport `{s}`; expected iceoryx2, unix-socket or udp-loopback")
+                anyhow!("unknown transport `{s}`; expected iceoryx2, iceoryx2-bare, unix-socket or udp-loopback")
             })
     }
 }
@@ -121,7 +125,7 @@ impl<P: Payload> Iox<P> {
         } else {
             (Stream::Command, Stream::Reference)
         };
-        let inp = Inlet::open(&node, &bus, recv_on, 4)?;
+        let inp = Inlet::open_for(&node, &bus, recv_on, 4, wake)?;
         let out = Outlet::open(&node, &bus, send_on)?;
         Ok(Iox {
             _node: node,
@@ -150,6 +154,131 @@ impl<P: Payload> Endpoint for Iox<P> {
             match self.wake {
                 Wake::Event => self.inp.wait(Duration::from_millis(100))?,
                 Wake::Spin | Wake::Hybrid => std::thread::yield_now(),
+            }
+            if start.elapsed() > TIMEOUT {
+                return Ok(None);
+            }
+        }
+    }
+}
+
+/// iceoryx2 as its own examples use it, the floor under the project's transport: the same
+/// payload type on two services of its own, no user header (no sequence number or stamp), no
+/// checks, default quality of service; events only for the `event` wake-up.
+pub struct Bare<P: Payload> {
+    _node: iceoryx2::prelude::Node<Svc>,
+    out_service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, P, ()>,
+    in_service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, P, ()>,
+    publisher: iceoryx2::port::publisher::Publisher<Svc, P, ()>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Svc, P, ()>,
+    /// Notifier on our outgoing side, listener on the incoming (event wake-up only).
+    events: Option<(
+        iceoryx2::port::notifier::Notifier<Svc>,
+        iceoryx2::port::listener::Listener<Svc>,
+    )>,
+}
+
+impl<P: Payload> Bare<P> {
+    /// `client` publishes on `…/ping` and receives on `…/pong` (the peer the other way).
+    pub fn open(prefix: &str, client: bool, wake: Wake) -> Result<Self> {
+        let (node, _) =
+            shared::ipc::named_node(if client { "bench-client" } else { "bench-peer" })?;
+        let name = |side: &str| format!("{prefix}/bare-{}/{side}", P::NAME);
+        let (send_on, recv_on) = if client {
+            (name("ping"), name("pong"))
+        } else {
+            (name("pong"), name("ping"))
+        };
+        let pubsub = |n: &str| -> Result<_> {
+            let sn = iceoryx2::prelude::ServiceName::new(n).map_err(|e| anyhow!("{n}: {e:?}"))?;
+            node.service_builder(&sn)
+                .publish_subscribe::<P>()
+                .open_or_create()
+                .map_err(|e| anyhow!("{n}: {e:?}"))
+        };
+        let (out_service, in_service) = (pubsub(&send_on)?, pubsub(&recv_on)?);
+        let publisher = out_service
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{send_on}: {e:?}"))?;
+        let subscriber = in_service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow!("{recv_on}: {e:?}"))?;
+        let events = if wake == Wake::Event {
+            let event = |n: &str| -> Result<_> {
+                let sn =
+                    iceoryx2::prelude::ServiceName::new(n).map_err(|e| anyhow!("{n}: {e:?}"))?;
+                node.service_builder(&sn)
+                    .event()
+                    .open_or_create()
+                    .map_err(|e| anyhow!("{n}: {e:?}"))
+            };
+            let notifier = event(&send_on)?
+                .notifier_builder()
+                .create()
+                .map_err(|e| anyhow!("{send_on}: {e:?}"))?;
+            let listener = event(&recv_on)?
+                .listener_builder()
+                .create()
+                .map_err(|e| anyhow!("{recv_on}: {e:?}"))?;
+            Some((notifier, listener))
+        } else {
+            None
+        };
+        Ok(Bare {
+            _node: node,
+            out_service,
+            in_service,
+            publisher,
+            subscriber,
+            events,
+        })
+    }
+
+    /// The other end is connected.
+    pub fn connected(&self) -> bool {
+        self.out_service.dynamic_config().number_of_subscribers() >= 1
+            && self.in_service.dynamic_config().number_of_publishers() >= 1
+    }
+}
+
+impl<P: Payload> Endpoint for Bare<P> {
+    fn send(&mut self, m: Marks) -> Result<()> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan: {e:?}"))?;
+        // SAFETY: placement_default initialises every field of the payload in place (the types
+        // are plain old data); only then is the sample marked initialised.
+        let mut sample = unsafe {
+            P::placement_default(sample.payload_mut().as_mut_ptr());
+            sample.assume_init()
+        };
+        sample.payload_mut().set_marks(m.0, m.1);
+        sample.send().map_err(|e| anyhow!("send: {e:?}"))?;
+        if let Some((notifier, _)) = &self.events {
+            notifier.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+        }
+        Ok(())
+    }
+    fn recv(&mut self) -> Result<Option<Marks>> {
+        let start = std::time::Instant::now();
+        loop {
+            if let Some(s) = self
+                .subscriber
+                .receive()
+                .map_err(|e| anyhow!("receive: {e:?}"))?
+            {
+                return Ok(Some(s.payload().marks()));
+            }
+            match &self.events {
+                Some((_, listener)) => {
+                    listener
+                        .timed_wait(|_| {}, Duration::from_millis(100))
+                        .map_err(|e| anyhow!("wait: {e:?}"))?;
+                }
+                None => std::thread::yield_now(),
             }
             if start.elapsed() > TIMEOUT {
                 return Ok(None);

@@ -19,7 +19,9 @@ const DEG: f64 = 180.0 / std::f64::consts::PI;
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// Register the font as `sans-serif` once per process.
+mod chart;
 mod tips;
+pub(crate) use chart::xy;
 pub use tips::fingertips;
 
 fn register_font() -> Result<()> {

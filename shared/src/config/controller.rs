@@ -26,6 +26,58 @@ pub struct ControllerToml {
     pub preview_points: usize,
     /// Spacing of the preview points (s), up to 1.
     pub preview_spacing: f64,
+    /// measured | predicted: when the SDRE is solved (see [`Schedule`]).
+    pub schedule: Schedule,
+    /// With `predicted`: the largest angle difference (rad) between the measured state and the
+    /// prediction for which the gains computed ahead are used; beyond it the step solves again.
+    /// Above 0, up to 1.
+    pub predict_angle_tolerance: f64,
+    /// With `predicted`: the same for the rates (rad/s). Above 0, up to 100.
+    pub predict_rate_tolerance: f64,
+}
+
+/// When the controller solves the SDRE of a period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Schedule {
+    /// When the period's state has arrived, at that state (the thesis' controller).
+    Measured,
+    /// In the period before, at the state the model predicts under the torque just sent and
+    /// the reference one period on; when the state arrives only the control law remains. The
+    /// baselines (computed-torque, feedforward, lqr) always step on the measured state.
+    Predicted,
+}
+
+impl Schedule {
+    pub fn name(self) -> &'static str {
+        match self {
+            Schedule::Measured => "measured",
+            Schedule::Predicted => "predicted",
+        }
+    }
+}
+
+impl std::str::FromStr for Schedule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "measured" => Ok(Schedule::Measured),
+            "predicted" => Ok(Schedule::Predicted),
+            _ => Err(format!(
+                "unknown schedule `{s}`; expected measured or predicted"
+            )),
+        }
+    }
+}
+
+/// The prediction tolerances of the `predicted` schedule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction {
+    pub schedule: Schedule,
+    /// rad.
+    pub angle_tolerance: f64,
+    /// rad/s.
+    pub rate_tolerance: f64,
 }
 
 impl Default for ControllerToml {
@@ -37,6 +89,9 @@ impl Default for ControllerToml {
             f: None,
             preview_points: 64,
             preview_spacing: 0.02,
+            schedule: Schedule::Measured,
+            predict_angle_tolerance: 1e-3,
+            predict_rate_tolerance: 0.1,
         }
     }
 }
@@ -133,5 +188,26 @@ impl ControllerToml {
             " s",
         );
         Some((points_ok.then_some(points)?, spacing?))
+    }
+
+    /// The schedule and its tolerances.
+    pub fn prediction(&self, p: &mut Problems) -> Option<Prediction> {
+        let angle = p.positive(
+            "controller.predict_angle_tolerance",
+            self.predict_angle_tolerance,
+            1.0,
+            " rad",
+        );
+        let rate = p.positive(
+            "controller.predict_rate_tolerance",
+            self.predict_rate_tolerance,
+            100.0,
+            " rad/s",
+        );
+        Some(Prediction {
+            schedule: self.schedule,
+            angle_tolerance: angle?,
+            rate_tolerance: rate?,
+        })
     }
 }

@@ -93,9 +93,14 @@ impl Hand {
         }
         if let Some(first) = self.fingers.first() {
             let mut source = first.source.clone();
-            if let (Some(v), Some(Fingers::Many(list))) = (o.variant, source.finger.as_mut()) {
+            if let Some(Fingers::Many(list)) = source.finger.as_mut() {
                 for c in list.iter_mut().filter_map(|f| f.controller.as_mut()) {
-                    c.variant = v;
+                    if let Some(v) = o.variant {
+                        c.variant = v;
+                    }
+                    if let Some(s) = o.schedule {
+                        c.schedule = s;
+                    }
                 }
             }
             self.name = first.name.clone();
@@ -317,6 +322,7 @@ fn finger_config(
     p.scope(c_scope);
     let weights = controller.weights(&l.def, p);
     let window = controller.window(p);
+    let prediction = controller.prediction(p);
     let Some(reference_toml) = finger_reference(file, l, &own, p) else {
         p.scope(outer);
         return None;
@@ -325,8 +331,8 @@ fn finger_config(
     let initial = finger_initial(file, l, &own, one, p);
     let plant = finger_plant(file, l, p);
     p.scope(outer);
-    let (weights, (points, spacing), reference, (angles, rates), plant) =
-        (weights?, window?, validated?, initial?, plant?);
+    let (weights, (points, spacing), reference, (angles, rates), plant, prediction) =
+        (weights?, window?, validated?, initial?, plant?, prediction?);
     let mut resolved_controller = controller.clone();
     resolved_controller.q = Some(weights.q.clone());
     resolved_controller.r = Some(weights.r.clone());
@@ -349,6 +355,7 @@ fn finger_config(
         weights,
         preview_points: points,
         preview_spacing: spacing,
+        prediction,
         reference: reference.0,
         reference_name: reference.1.to_string(),
         period: run.period,

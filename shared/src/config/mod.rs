@@ -22,7 +22,7 @@ pub mod run;
 pub mod servo;
 pub mod supervise;
 
-pub use controller::ControllerToml;
+pub use controller::{ControllerToml, Prediction, Schedule};
 pub use finger::{FingerToml, Preset};
 pub use hand::{hand_from_file, Fingers, Hand, HandPreset, MAX_FINGERS};
 pub use ipc::{IpcToml, Mode, Wake};
@@ -116,6 +116,8 @@ pub struct Config {
     pub weights: Weights,
     pub preview_points: usize,
     pub preview_spacing: f64,
+    /// When the SDRE is solved (`controller.schedule`) and the prediction's tolerances.
+    pub prediction: Prediction,
     pub reference: Reference,
     pub reference_name: String,
     pub period: f64,
@@ -158,6 +160,8 @@ pub struct Overrides {
     pub wake: Option<Wake>,
     /// Another controller variant (the run's name says which).
     pub variant: Option<Variant>,
+    /// Another controller schedule.
+    pub schedule: Option<Schedule>,
 }
 
 impl Config {
@@ -181,6 +185,10 @@ impl Config {
             self.name = format!("{}-{}", self.name.trim_end_matches("-preview"), v.name());
             self.source.controller.variant = v;
             self.source.name = Some(self.name.clone());
+        }
+        if let Some(s) = o.schedule {
+            self.prediction.schedule = s;
+            self.source.controller.schedule = s;
         }
         Ok(())
     }

@@ -16,6 +16,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use thiserror::Error;
 
 use crate::clock::monotonic_ns;
+use crate::config::Wake;
 use crate::msg::Stamp;
 
 pub use crate::probe::in_transport;
@@ -30,6 +31,10 @@ pub const ICEORYX2_VERSION: &str = "0.10.0";
 
 /// Depth of a recording subscriber's buffer (samples).
 pub const RECORD_BUFFER: usize = 256;
+
+/// How long [`Inlet::wait`] pauses on an inlet that does not listen to events (a recorder or
+/// monitor of a spinning set): at 10 kHz a tenth of [`RECORD_BUFFER`] arrives meanwhile.
+pub const POLL_PAUSE: Duration = Duration::from_millis(1);
 /// Subscribers a stream admits unless the configuration says otherwise (`ipc.max_subscribers`).
 pub const DEFAULT_MAX_SUBSCRIBERS: usize = 8;
 /// One publisher per stream: a second set on a live prefix cannot join it.
@@ -258,7 +263,10 @@ pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
     name: String,
     service: PubSub<T>,
     subscriber: Subscriber<Svc, T, Stamp>,
-    listener: Listener<Svc>,
+    /// The stream's wake-up events, for a consumer that blocks on them (`ipc.wake = "event"`).
+    /// A polling consumer has none: a publisher then signals nobody on its account, which
+    /// saves it a system call per listener and sample.
+    listener: Option<Listener<Svc>>,
     next_seq: Option<u64>,
     /// The publisher the sequence numbers come from (a new one starts its own sequence).
     origin: Option<iceoryx2::identifiers::UniquePublisherId>,
@@ -276,21 +284,35 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
         attributes_of(self.service.attributes())
     }
 
-    /// `buffer` 1 for "newest wins", [`RECORD_BUFFER`] to see every sample.
+    /// `buffer` 1 for "newest wins", [`RECORD_BUFFER`] to see every sample. The inlet listens
+    /// to the stream's events ([`Inlet::wait`] blocks on them).
     pub fn open(
         node: &Node<Svc>,
         bus: &Bus,
         stream: Stream,
         buffer: usize,
     ) -> Result<Self, IpcError> {
+        Self::open_for(node, bus, stream, buffer, Wake::Event)
+    }
+
+    /// As [`Inlet::open`] for a consumer that wakes up by `wake`: only `event` listens to the
+    /// stream's events; a spinning or hybrid consumer polls, and its [`Inlet::wait`] sleeps.
+    pub fn open_for(
+        node: &Node<Svc>,
+        bus: &Bus,
+        stream: Stream,
+        buffer: usize,
+        wake: Wake,
+    ) -> Result<Self, IpcError> {
         let service = open_pubsub::<T>(node, bus, stream)?;
         let events = open_event(node, bus, stream)?;
-        Self::assemble(bus.service_name(stream), service, &events, buffer)
+        let events = (wake == Wake::Event).then_some(&events);
+        Self::assemble(bus.service_name(stream), service, events, buffer)
     }
 
     /// Subscribe passively to an existing stream, demanding nothing of its settings (a monitor
-    /// must neither create a service nor impose its quality of service). Fails while the
-    /// service does not exist.
+    /// must neither create a service nor impose its quality of service, and polls: it adds no
+    /// listener the publisher would have to signal). Fails while the service does not exist.
     pub fn open_existing(
         node: &Node<Svc>,
         bus: &Bus,
@@ -306,19 +328,14 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             .user_header::<Stamp>()
             .open()
             .map_err(|e| svc_err(&name, "cannot open the publish-subscribe service", e))?;
-        let events = node
-            .service_builder(&sname)
-            .event()
-            .open()
-            .map_err(|e| svc_err(&name, "cannot open the event service", e))?;
-        Self::assemble(name, service, &events, buffer)
+        Self::assemble(name, service, None, buffer)
     }
 
     /// The subscriber and listener on opened services.
     fn assemble(
         name: String,
         service: PubSub<T>,
-        events: &event::PortFactory<Svc>,
+        events: Option<&event::PortFactory<Svc>>,
         buffer: usize,
     ) -> Result<Self, IpcError> {
         let subscriber = service
@@ -326,10 +343,15 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             .buffer_size(buffer.clamp(1, RECORD_BUFFER))
             .create()
             .map_err(|e| svc_err(&name, "cannot create the subscriber", e))?;
-        let listener = events
-            .listener_builder()
-            .create()
-            .map_err(|e| svc_err(&name, "cannot create the listener", e))?;
+        let listener = match events {
+            Some(events) => Some(
+                events
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| svc_err(&name, "cannot create the listener", e))?,
+            ),
+            None => None,
+        };
         Ok(Inlet {
             name,
             service,
@@ -424,11 +446,16 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
     /// Block until the stream's publisher signals (or `timeout`), draining the wake-ups. A
     /// zero timeout only drains (iceoryx2's socket-based wait would block forever on zero).
     pub fn wait(&self, timeout: Duration) -> Result<(), IpcError> {
+        let Some(listener) = &self.listener else {
+            // A polling inlet: pause briefly, the caller polls again.
+            std::thread::sleep(timeout.min(POLL_PAUSE));
+            return Ok(());
+        };
         let _t = Transport::enter();
         let r = if timeout.is_zero() {
-            self.listener.try_wait(|_| {})
+            listener.try_wait(|_| {})
         } else {
-            self.listener.timed_wait(|_| {}, timeout)
+            listener.timed_wait(|_| {}, timeout)
         };
         match r {
             Ok(_) => Ok(()),

@@ -90,6 +90,7 @@ impl ProcArgs {
             mode: self.mode,
             wake: self.wake,
             variant: None,
+            schedule: None,
         }
     }
 }

@@ -56,7 +56,7 @@ impl PlantSide {
         source: Source,
         stop: &AtomicBool,
     ) -> Result<Self, ProcError> {
-        let commands = Inlet::<CommandSample>::open(node, bus, Stream::Command, 1)?;
+        let commands = Inlet::<CommandSample>::open_for(node, bus, Stream::Command, 1, cfg.wake)?;
         let references = Probe::<ReferenceSample>::open(node, bus, Stream::Reference)?;
         let states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
         let command_name = commands.name().to_string();

@@ -2,6 +2,7 @@
 //! sampling into a preview window.
 
 pub mod recorded;
+mod shift;
 
 use std::sync::Arc;
 
@@ -9,6 +10,7 @@ use crate::model::MAX_JOINTS;
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 pub use recorded::{Recorded, Unit};
 use serde::{Deserialize, Serialize};
+pub use shift::shift_window;
 use std::f64::consts::TAU;
 
 /// Most points a preview window holds.

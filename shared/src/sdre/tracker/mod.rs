@@ -5,6 +5,7 @@ use std::time::Instant;
 use nalgebra::{SMatrix, SVector};
 
 use super::horizon::Horizon;
+use super::parts::{Laps, NoLaps, Part};
 use super::preview::{preview_integrals, state_point};
 use super::{SdreError, Variant};
 use crate::linalg::care::care_with;
@@ -13,7 +14,9 @@ use crate::linalg::{inverse, Spectrum};
 use crate::model::{Dynamics, Finger, MAX_JOINTS};
 use crate::reference::RefPoint;
 
+mod ahead;
 mod baseline;
+pub use ahead::Gains;
 pub use baseline::{CtStart, LqrGain, CT_BANDWIDTH, CT_BLEND};
 
 /// Cost weights in SI, diagonal, state order for Q and F (x = [q1, q̇1, q2, q̇2, …]).
@@ -104,6 +107,8 @@ pub struct Tracker<const J: usize, const N: usize, const M: usize, const K: usiz
     lqr: Option<LqrGain<J, N>>,
     /// Where the `computed-torque` baseline started.
     ct_start: Option<CtStart<J>>,
+    /// Gains computed ahead for the next period ([`Tracker::prepare`]).
+    ahead: Option<Gains<N>>,
 }
 
 /// Quadratic extrapolation from the newest three values (fewer when fewer are known).
@@ -149,6 +154,7 @@ where
             lyap_d: LyapCache::new(),
             lqr: None,
             ct_start: None,
+            ahead: None,
         }
     }
 
@@ -162,6 +168,7 @@ where
         self.history = 0;
         self.lqr = None;
         self.ct_start = None;
+        self.ahead = None;
         self.lyap_newton.invalidate();
         self.lyap_d.invalidate();
     }
@@ -220,6 +227,7 @@ where
         pss: &SMatrix<f64, N, N>,
         e: &SMatrix<f64, N, N>,
         known: usize,
+        laps: &mut impl Laps,
     ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), SdreError> {
         let tau = (self.tf - input.t).max(0.0);
         let fm = SMatrix::<f64, N, N>::from_diagonal(&self.f);
@@ -231,7 +239,9 @@ where
         let [d1, d2, _] = self.warm_d;
         self.warm_d = [d, d1, d2];
         self.history = (known + 1).min(3);
+        laps.lap(Part::Lyapunov);
         let hz = Horizon::with_d(acl, pss, &fm, tau, &d)?;
+        laps.lap(Part::Horizon);
         let (z, _) = state_point::<N>(input.z);
         let (zf, _) = state_point::<N>(input.z_final);
         let qz = self.q.component_mul(&z);
@@ -249,17 +259,24 @@ where
             | Variant::Feedforward
             | Variant::Lqr => SVector::<f64, N>::zeros(),
         };
+        laps.lap(Part::Tracking);
         Ok((hz.p, g))
     }
 
     /// One controller step.
     pub fn step(&mut self, input: &StepInput) -> Result<StepOutput, SdreError> {
+        self.step_with(input, &mut NoLaps)
+    }
+
+    /// One controller step, marking the end of each part on `laps`.
+    pub fn step_with(
+        &mut self,
+        input: &StepInput,
+        laps: &mut impl Laps,
+    ) -> Result<StepOutput, SdreError> {
         let start = Instant::now();
-        let q = SVector::<f64, J>::from_fn(|i, _| input.q[i]);
-        let qd = SVector::<f64, J>::from_fn(|i, _| input.qd[i]);
-        if !(input.t.is_finite() && q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
-            return Err(SdreError::NotFinite("state"));
-        }
+        self.ahead = None;
+        let (q, qd) = state_of::<J>(input)?;
         match self.variant {
             Variant::ComputedTorque | Variant::Feedforward => {
                 let (torque, d) = self.computed_torque(input, &q, &qd);
@@ -272,13 +289,30 @@ where
             _ => {}
         }
         let (a, b, e, grav) = self.sdc(&q, &qd)?;
+        laps.lap(Part::Model);
+        let gains = self.gains(input, &a, &e, laps)?;
+        let x = interleave(&q, &qd);
+        let u = -(b.transpose() * (gains.p * x - gains.g)).component_mul(&self.r_inv);
+        let out = finish(&(u + grav), gains.diagnostics, start);
+        laps.lap(Part::Law);
+        out
+    }
+
+    /// P and g of the SDRE variants at `input` for the SDC pair (`a`, `e`) of its state.
+    fn gains(
+        &mut self,
+        input: &StepInput,
+        a: &SMatrix<f64, N, N>,
+        e: &SMatrix<f64, N, N>,
+        laps: &mut impl Laps,
+    ) -> Result<Gains<N>, SdreError> {
         let qm = SMatrix::<f64, N, N>::from_diagonal(&self.q);
         // Warm start: the last solutions extrapolated quadratically (the state moves smoothly
         // from period to period, so one Newton–Kleinman iteration then reaches rounding level);
         // a poor guess only costs the cold solve.
         let guess = extrapolate(&self.warm, self.history);
         let cache = &mut self.lyap_newton;
-        let sol = care_with::<N, M>(&a, &e, &qm, guess.as_ref(), &mut |a, c, g| {
+        let sol = care_with::<N, M>(a, e, &qm, guess.as_ref(), &mut |a, c, g| {
             cache.solve(a, c, g)
         })?;
         let known = if sol.cold_start { 0 } else { self.history };
@@ -289,18 +323,18 @@ where
         if sol.abscissa >= 0.0 {
             return Err(SdreError::Unstable(sol.abscissa));
         }
-        let x = interleave(&q, &qd);
+        laps.lap(Part::Riccati);
         let (p, g) = if self.variant == Variant::Infinite {
             self.history = (known + 1).min(3);
             let (z, _) = state_point::<N>(input.z);
             let qz = self.q.component_mul(&z);
             let gss =
                 -crate::linalg::solve(&acl.transpose(), &qz).map_err(|_| SdreError::Horizon)?;
+            laps.lap(Part::Tracking);
             (pss, gss)
         } else {
-            self.finite_horizon(input, &acl, &pss, &e, known)?
+            self.finite_horizon(input, &acl, &pss, e, known, laps)?
         };
-        let u = -(b.transpose() * (p * x - g)).component_mul(&self.r_inv);
         let diagnostics = Diagnostics {
             abscissa: sol.abscissa,
             residual: sol.residual,
@@ -308,8 +342,20 @@ where
             newton_iterations: sol.iterations,
             cold_start: sol.cold_start,
         };
-        finish(&(u + grav), diagnostics, start)
+        Ok(Gains { p, g, diagnostics })
     }
+}
+
+/// The state of a step's input, checked finite.
+fn state_of<const J: usize>(
+    input: &StepInput,
+) -> Result<(SVector<f64, J>, SVector<f64, J>), SdreError> {
+    let q = SVector::<f64, J>::from_fn(|i, _| input.q[i]);
+    let qd = SVector::<f64, J>::from_fn(|i, _| input.qd[i]);
+    if !(input.t.is_finite() && q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
+        return Err(SdreError::NotFinite("state"));
+    }
+    Ok((q, qd))
 }
 
 /// The state vector x = [q1, q̇1, q2, q̇2, …].
@@ -377,6 +423,43 @@ impl AnyTracker {
     }
     pub fn step(&mut self, input: &StepInput) -> Result<StepOutput, SdreError> {
         each!(self, t => t.step(input))
+    }
+    pub fn step_with(
+        &mut self,
+        input: &StepInput,
+        laps: &mut impl Laps,
+    ) -> Result<StepOutput, SdreError> {
+        each!(self, t => t.step_with(input, laps))
+    }
+    pub fn computes_ahead(&self) -> bool {
+        each!(self, t => t.computes_ahead())
+    }
+    pub fn prepare_with(
+        &mut self,
+        input: &StepInput,
+        laps: &mut impl Laps,
+    ) -> Result<(), SdreError> {
+        each!(self, t => t.prepare_with(input, laps))
+    }
+    pub fn has_gains(&self) -> bool {
+        each!(self, t => t.has_gains())
+    }
+    pub fn discard_gains(&mut self) {
+        each!(self, t => t.discard_gains())
+    }
+    pub fn apply(&mut self, q: &[f64], qd: &[f64]) -> Option<Result<StepOutput, SdreError>> {
+        each!(self, t => t.apply(q, qd))
+    }
+    /// The model's state one period `dt` ahead under `tau` (RK4), for a prediction; `None`
+    /// when the integration fails.
+    pub fn predict(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        tau: &[f64],
+        dt: f64,
+    ) -> Option<([f64; MAX_JOINTS], [f64; MAX_JOINTS])> {
+        each!(self, t => t.predict(q, qd, tau, dt))
     }
     pub fn reset(&mut self) {
         each!(self, t => t.reset())

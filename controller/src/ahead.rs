@@ -1,0 +1,117 @@
+//! The `predicted` schedule's half of the controller: after it has answered period k, it
+//! predicts the state of period k + 1 with the model under the torques it just sent, moves the
+//! reference's preview window on by one period, and solves the SDRE there; the step of k + 1
+//! then only applies the control law, if its reference is k + 1 and its state is within the
+//! tolerances of the prediction (otherwise it solves again and counts it).
+
+use shared::config::Prediction;
+use shared::model::MAX_JOINTS;
+use shared::msg::ReferenceSample;
+use shared::reference::shift_window;
+use shared::sdre::{Laps, NoLaps, StepInput};
+
+use crate::Controller;
+
+/// What gains computed ahead were computed for.
+#[derive(Debug, Clone, Copy)]
+pub struct Predicted {
+    /// The reference period they answer.
+    pub k: u64,
+    pub q: [f64; MAX_JOINTS],
+    pub qd: [f64; MAX_JOINTS],
+}
+
+impl Predicted {
+    /// Whether they answer reference `k` at the measured state (`q`, `qd`).
+    pub fn answers(&self, k: u64, q: &[f64], qd: &[f64], tol: &Prediction) -> bool {
+        let near = |a: &[f64], b: &[f64], t: f64| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= t);
+        k == self.k
+            && near(q, &self.q, tol.angle_tolerance)
+            && near(qd, &self.qd, tol.rate_tolerance)
+    }
+}
+
+/// The next period's problem, set up by [`Controller::plan`] for [`Controller::solve_ahead`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Plan {
+    at: Predicted,
+    t: f64,
+    points: usize,
+    spacing: f64,
+    z_final: shared::reference::RefPoint,
+}
+
+impl Controller {
+    /// After answering `r` at (`q`, `qd`) with `tau`: compute the gains of the next period
+    /// ([`Controller::plan`] then [`Controller::solve_ahead`]).
+    pub fn ahead(&mut self, r: &ReferenceSample, q: &[f64], qd: &[f64], tau: &[f64]) {
+        self.plan(r, q, qd, tau);
+        self.solve_ahead_with(&mut NoLaps);
+    }
+
+    /// Set up the next period's problem from `r`, answered at (`q`, `qd`) with `tau`: the
+    /// state the model predicts one period on and the preview window moved on by one period
+    /// (nothing unless [`Controller::computes_ahead`], or after the last period). A few
+    /// microseconds; the sample is not needed afterwards. No allocation.
+    pub fn plan(&mut self, r: &ReferenceSample, q: &[f64], qd: &[f64], tau: &[f64]) {
+        self.predicted = None;
+        self.plan = None;
+        self.tracker.discard_gains();
+        if !self.computes_ahead() || r.k >= r.last_k {
+            return;
+        }
+        let n = self.joints;
+        let Some((pq, pqd)) = self
+            .tracker
+            .predict(&q[..n], &qd[..n], &tau[..n], self.period)
+        else {
+            return;
+        };
+        let points = (r.points as usize).min(r.preview.len());
+        shift_window(
+            &r.preview[..points],
+            r.spacing,
+            self.period,
+            n,
+            &mut self.window[..points],
+        );
+        self.plan = Some(Plan {
+            at: Predicted {
+                k: r.k + 1,
+                q: pq,
+                qd: pqd,
+            },
+            t: r.t + self.period,
+            points,
+            spacing: r.spacing,
+            z_final: r.z_final,
+        });
+    }
+
+    /// Solve the SDRE of the planned problem and keep its gains for the next step (a failed
+    /// solve keeps none: the next step then solves in full). No allocation.
+    pub fn solve_ahead(&mut self) {
+        self.solve_ahead_with(&mut NoLaps)
+    }
+
+    /// [`Controller::solve_ahead`], marking the end of each part on `laps`.
+    pub fn solve_ahead_with(&mut self, laps: &mut impl Laps) {
+        let Some(plan) = self.plan.take() else {
+            return;
+        };
+        let n = self.joints;
+        let window = &self.window[..plan.points];
+        let input = StepInput {
+            t: plan.t,
+            q: &plan.at.q[..n],
+            qd: &plan.at.qd[..n],
+            z: &window[0],
+            z_final: &plan.z_final,
+            preview: window,
+            spacing: plan.spacing,
+        };
+        if self.tracker.prepare_with(&input, laps).is_ok() {
+            self.predicted = Some(plan.at);
+        }
+    }
+}
