@@ -230,6 +230,16 @@ mod tests {
         assert_eq!(state(&s, &lim), Err(Fault::OutOfRange));
         s.q[1] = -NO_LIMIT * 0.99;
         assert_eq!(state(&s, &lim), Ok(()));
+        // A point of a reference's window beyond the limits, and one beyond and non-finite:
+        // the window's first fault in order is the verdict.
+        let mut r: ReferenceSample = blank();
+        (r.joints, r.points, r.spacing) = (2, 4, 0.01);
+        r.preview[0].q[0] = 0.5;
+        assert_eq!(reference(&r, &lim), Ok(()));
+        r.preview[3].q[0] = 1.11;
+        assert_eq!(reference(&r, &lim), Err(Fault::OutOfRange));
+        r.preview[2].qd[1] = f64::NAN;
+        assert_eq!(reference(&r, &lim), Err(Fault::NonFinite));
     }
 
     #[test]
@@ -249,6 +259,14 @@ mod tests {
             assert_eq!(reference(&r, &lim), Ok(()));
             r.preview[2].qdd[0] = bad;
             assert_eq!(reference(&r, &lim), Err(Fault::NonFinite));
+            r.preview[2].qdd[0] = 0.0;
+            r.preview[1].q[1] = bad;
+            assert_eq!(reference(&r, &lim), Err(Fault::NonFinite));
+            r.preview[1].q[1] = 0.0;
+            r.preview[0].qd[0] = bad;
+            assert_eq!(reference(&r, &lim), Err(Fault::NonFinite));
+            r.preview[0].qd[0] = 0.0;
+            r.preview[2].qdd[0] = bad;
             // A point past the window is not looked at.
             r.preview[2].qdd[0] = 0.0;
             r.preview[3].q[0] = bad;

@@ -12,7 +12,7 @@ use reference_gen::RefGen;
 use serde::Serialize;
 use shared::config::{self, Config, Schedule};
 use shared::msg::ReferenceSample;
-use shared::sdre::{Part, PartClock};
+use shared::sdre::{Laps, Part, PartClock};
 
 use super::machine::{self, Machine};
 use crate::inprocess::{run_in_process, Row};
@@ -99,12 +99,12 @@ impl Times {
             p99_us: h.value_at_quantile(0.99) as f64 / 1e3,
         }
     }
-    /// The parts that took any time (a part that did not run records 1 ns).
+    /// The parts that ran in most steps (a part that did not run records 1 ns).
     fn parts(&self) -> Vec<PartTime> {
         Part::ALL
             .iter()
             .zip(&self.parts)
-            .filter(|(_, h)| h.max() > 1)
+            .filter(|(_, h)| h.value_at_quantile(0.5) > 1)
             .map(|(p, h)| Times::time(h, p.name()))
             .collect()
     }
@@ -144,6 +144,7 @@ pub fn profile(cfg: &Config, schedule: Schedule, periods: usize, repeat: usize) 
             if c.computes_ahead() {
                 let mut clock = PartClock::start();
                 c.plan(r, &row.q, &row.qd, &out.tau);
+                clock.lap(Part::Predict);
                 c.solve_ahead_with(&mut clock);
                 ahead.record(&clock);
             }

@@ -238,12 +238,32 @@ pub fn care_with<const N: usize, const M: usize>(
 where
     SMatrix<f64, N, N>: Spectrum,
 {
+    care_checked::<N, M>(a, e, q, warm, solve, &mut |acl| acl.spectral_abscissa())
+}
+
+/// The spectral abscissa of a closed loop A − E P (`None`: not finite).
+pub type Abscissa<'a, const N: usize> = dyn FnMut(&SMatrix<f64, N, N>) -> Option<f64> + 'a;
+
+/// [`care_with`] with a given spectral abscissa: it is called on A − E P of every candidate
+/// whose residual passes, the accepted solution's last (the tracker keeps the balanced closed
+/// loop it computes there for its horizon).
+pub fn care_checked<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    e: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+    warm: Option<&SMatrix<f64, N, N>>,
+    solve: &mut LyapSolve<N>,
+    abscissa: &mut Abscissa<N>,
+) -> Result<CareSolution<N>, CareError>
+where
+    SMatrix<f64, N, N>: Spectrum,
+{
     if !(finite(a) && finite(e) && finite(q)) {
         return Err(CareError::NotFinite);
     }
-    let accept = |p: &SMatrix<f64, N, N>, res: f64| -> Option<f64> {
+    let mut accept = |p: &SMatrix<f64, N, N>, res: f64| -> Option<f64> {
         if res.is_finite() && res <= RESIDUAL_TOL {
-            let abscissa = (a - e * p).spectral_abscissa()?;
+            let abscissa = abscissa(&(a - e * p))?;
             (abscissa < 0.0).then_some(abscissa)
         } else {
             None

@@ -36,6 +36,19 @@ pub fn abscissa<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<f64> {
     Some(wr.iter().copied().fold(f64::NEG_INFINITY, f64::max))
 }
 
+/// Largest real part of the eigenvalues of a matrix already balanced (the tracker's
+/// [`crate::sdre::horizon::Balanced`]); `None` as [`abscissa`].
+pub fn abscissa_balanced<const N: usize>(b: &SMatrix<f64, N, N>) -> Option<f64> {
+    if !b.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let mut h = *b;
+    hessenberg(&mut h);
+    let mut wr = [0.0; N];
+    hqr(&mut h, &mut wr)?;
+    Some(wr.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+}
+
 /// One-based access, so the loops read as the published algorithm.
 macro_rules! at {
     ($h:ident[$i:expr, $j:expr]) => {
@@ -318,6 +331,9 @@ mod tests {
                 }
             });
             let ours = abscissa(&a).unwrap();
+            let mut b = a;
+            nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
+            assert_eq!(abscissa_balanced(&b), Some(ours));
             let ev =
                 nalgebra::DMatrix::from_iterator(N, N, a.iter().copied()).complex_eigenvalues();
             let theirs = ev.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);

@@ -96,8 +96,23 @@ impl<const N: usize> Horizon<N> {
             return Err(SdreError::NotFinite("horizon"));
         }
         let bal = Balanced::new(acl)?;
-        let d = sym(d);
         let phi = bal.exp(tau)?;
+        Self::with_phi(acl, pss, f, tau, d, bal, &phi)
+    }
+
+    /// As [`Horizon::with_d`] with the balanced closed loop and Φ = e^{Acl τ} (original
+    /// coordinates) already known (the preview variant's exponentials give them).
+    pub fn with_phi(
+        acl: &SMatrix<f64, N, N>,
+        pss: &SMatrix<f64, N, N>,
+        f: &SMatrix<f64, N, N>,
+        tau: f64,
+        d: &SMatrix<f64, N, N>,
+        bal: Balanced<N>,
+        phi: &SMatrix<f64, N, N>,
+    ) -> Result<Self, SdreError> {
+        let phi = *phi;
+        let d = sym(d);
         let id = SMatrix::<f64, N, N>::identity();
         let w = f - pss;
         let gram = sym(&(phi * d * phi.transpose() - d));

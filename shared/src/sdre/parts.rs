@@ -7,6 +7,9 @@ use std::time::Instant;
 /// The parts of a step, in the order they run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Part {
+    /// `predicted`, ahead: the state one period on by the model and the preview window moved
+    /// on by a period.
+    Predict,
     /// The checks of the reference sample and the state (`shared::check`).
     Check,
     /// M, C, G at the state, M⁻¹, and the SDC pair A, B, E.
@@ -25,7 +28,8 @@ pub enum Part {
 }
 
 impl Part {
-    pub const ALL: [Part; 7] = [
+    pub const ALL: [Part; 8] = [
+        Part::Predict,
         Part::Check,
         Part::Model,
         Part::Riccati,
@@ -36,6 +40,7 @@ impl Part {
     ];
     pub fn name(self) -> &'static str {
         match self {
+            Part::Predict => "predict",
             Part::Check => "check",
             Part::Model => "model",
             Part::Riccati => "riccati",

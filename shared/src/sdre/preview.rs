@@ -202,6 +202,69 @@ fn held_tail<const N: usize>(
     Ok((et, it))
 }
 
+/// The exponentials of the preview integrals over the horizon τ for a window of `last`
+/// segments of length `h`, in balanced coordinates: the segment moments (whole and partial),
+/// the held tail beyond the window, and from them Φ = e^{B τ} as the product of the tail's
+/// exponential and powers of the segment's (e^{B jh} = (e^{B h})^j), so the horizon needs no
+/// exponential of its own. Every factor decays.
+pub struct Exponentials<const N: usize> {
+    pub tau: f64,
+    full: usize,
+    rho: f64,
+    whole: Moments<N>,
+    partial: Option<Moments<N>>,
+    tail: Option<(SMatrix<f64, N, N>, SMatrix<f64, N, N>)>,
+    /// e^{B τ} (balanced).
+    pub phi: SMatrix<f64, N, N>,
+}
+
+/// x^n by repeated squaring.
+fn power<const N: usize>(x: &SMatrix<f64, N, N>, mut n: usize) -> SMatrix<f64, N, N> {
+    let mut out = SMatrix::<f64, N, N>::identity();
+    let mut sq = *x;
+    while n > 0 {
+        if n & 1 == 1 {
+            out = sq * out;
+        }
+        n >>= 1;
+        if n > 0 {
+            sq = sq * sq;
+        }
+    }
+    out
+}
+
+impl<const N: usize> Exponentials<N> {
+    /// For the balanced closed loop `b`, horizon `tau` ≥ 0, `last` ≥ 1 segments of `h` > 0.
+    pub fn new(b: &SMatrix<f64, N, N>, tau: f64, last: usize, h: f64) -> Result<Self, SdreError> {
+        let window = last as f64 * h;
+        let (full, rho) = split(tau.min(window), h, last);
+        let whole = moments(b, h, h);
+        let partial = (rho > 0.0).then(|| moments(b, rho, h));
+        let tail = if tau > window {
+            Some(held_tail(b, tau - window)?)
+        } else {
+            None
+        };
+        let mut phi = power(&whole.e, full);
+        if let Some(p) = &partial {
+            phi = p.e * phi;
+        }
+        if let Some((et, _)) = &tail {
+            phi = et * phi;
+        }
+        Ok(Exponentials {
+            tau,
+            full,
+            rho,
+            whole,
+            partial,
+            tail,
+            phi,
+        })
+    }
+}
+
 /// The integrals a and b over [t, tf] for the preview window `points` (spacing `h`, first point
 /// at t), the reference held at the last point beyond the window. `q` is diag(Q).
 pub fn preview_integrals<const N: usize>(
@@ -210,9 +273,27 @@ pub fn preview_integrals<const N: usize>(
     points: &[RefPoint],
     h: f64,
 ) -> Result<(SVector<f64, N>, SVector<f64, N>), SdreError> {
+    if hz.tau == 0.0 {
+        return Ok((SVector::zeros(), SVector::zeros()));
+    }
+    if points.len() < 2 || !(h.is_finite() && h > 0.0) {
+        return Err(SdreError::Preview);
+    }
+    let ex = Exponentials::new(&hz.bal.b, hz.tau, points.len() - 1, h)?;
+    preview_integrals_with(hz, &ex, q, points, h)
+}
+
+/// [`preview_integrals`] with the exponentials already computed (for the same τ, window and
+/// balanced closed loop as `hz`).
+pub fn preview_integrals_with<const N: usize>(
+    hz: &Horizon<N>,
+    ex: &Exponentials<N>,
+    q: &SVector<f64, N>,
+    points: &[RefPoint],
+    h: f64,
+) -> Result<(SVector<f64, N>, SVector<f64, N>), SdreError> {
     let zero = SVector::<f64, N>::zeros();
-    let tau = hz.tau;
-    if tau == 0.0 {
+    if hz.tau == 0.0 {
         return Ok((zero, zero));
     }
     if points.len() < 2 || !(h.is_finite() && h > 0.0) {
@@ -223,10 +304,12 @@ pub fn preview_integrals<const N: usize>(
     let tq = t.component_mul(q);
     let db = SMatrix::<f64, N, N>::from_fn(|i, j| hz.d[(i, j)] * q[j] / t[i]);
     let last = points.len() - 1;
-    let window = last as f64 * h;
-    let (full, rho) = split(tau.min(window), h, last);
-    let wh = SegmentWeights::new(&moments(&bal.b, h, h), &tq, &db, 1.0);
-    let wr = (rho > 0.0).then(|| SegmentWeights::new(&moments(&bal.b, rho, h), &tq, &db, rho / h));
+    let (full, rho) = (ex.full, ex.rho);
+    let wh = SegmentWeights::new(&ex.whole, &tq, &db, 1.0);
+    let wr = ex
+        .partial
+        .as_ref()
+        .map(|m| SegmentWeights::new(m, &tq, &db, rho / h));
     // The points in state order, z and v = h ż; each loop converts each point once and carries
     // it to the neighbouring segment.
     let point = |j: usize| {
@@ -235,13 +318,9 @@ pub fn preview_integrals<const N: usize>(
     };
     // Tail beyond the window, reference held at the last point.
     let (zl, _) = state_point::<N>(&points[last]);
-    let tail = if tau > window {
-        Some(held_tail(&bal.b, tau - window)?)
-    } else {
-        None
-    };
+    let tail = &ex.tail;
     // a: backward from the end of the integration range.
-    let mut a = match &tail {
+    let mut a = match tail {
         Some((_, it)) => it.transpose() * tq.component_mul(&zl),
         None => zero,
     };
@@ -267,7 +346,7 @@ pub fn preview_integrals<const N: usize>(
         let (z1, v1) = point(full + 1);
         b = w.e * b + w.b([&z0, &v0, &z1, &v1]);
     }
-    if let Some((et, it)) = &tail {
+    if let Some((et, it)) = tail {
         b = et * b + it * (db * zl);
     }
     let a = a.component_div(t);
@@ -280,3 +359,26 @@ pub fn preview_integrals<const N: usize>(
 }
 
 use crate::linalg::expm;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix4;
+
+    /// Φ from the segment's powers, a partial segment and the held tail equals one exponential
+    /// of the whole horizon, for a horizon inside the window, on a segment boundary, and past
+    /// the window.
+    #[test]
+    fn phi_from_powers_equals_one_exponential() {
+        let b = Matrix4::new(
+            -3.0, 1.0, 0.2, 0.0, -50.0, -12.0, 3.0, 0.1, 0.0, 0.5, -1.0, 1.0, 4.0, 0.0, -80.0, -9.0,
+        );
+        let (last, h) = (63, 0.02);
+        for tau in [0.013, 0.4, 0.4137, 1.26, 2.5, 7.9] {
+            let ex = Exponentials::new(&b, tau, last, h).unwrap();
+            let direct = expm(&(b * tau)).unwrap();
+            let err = (ex.phi - direct).norm() / direct.norm().max(1e-300);
+            assert!(err < 1e-11, "tau = {tau}: relative difference {err:e}");
+        }
+    }
+}

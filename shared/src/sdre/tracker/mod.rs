@@ -4,11 +4,13 @@ use std::time::Instant;
 
 use nalgebra::{SMatrix, SVector};
 
+use super::horizon::Balanced;
 use super::horizon::Horizon;
 use super::parts::{Laps, NoLaps, Part};
-use super::preview::{preview_integrals, state_point};
+use super::preview::{preview_integrals_with, state_point, Exponentials};
 use super::{SdreError, Variant};
-use crate::linalg::care::care_with;
+use crate::linalg::care::care_checked;
+use crate::linalg::eig::abscissa_balanced;
 use crate::linalg::lyap::LyapCache;
 use crate::linalg::{inverse, Spectrum};
 use crate::model::{Dynamics, Finger, MAX_JOINTS};
@@ -223,7 +225,7 @@ where
     fn finite_horizon(
         &mut self,
         input: &StepInput,
-        acl: &SMatrix<f64, N, N>,
+        (acl, bal): (&SMatrix<f64, N, N>, Option<Balanced<N>>),
         pss: &SMatrix<f64, N, N>,
         e: &SMatrix<f64, N, N>,
         known: usize,
@@ -240,6 +242,13 @@ where
         self.warm_d = [d, d1, d2];
         self.history = (known + 1).min(3);
         laps.lap(Part::Lyapunov);
+        if self.variant == Variant::Preview {
+            let bal = match bal {
+                Some(b) => b,
+                None => Balanced::new(acl)?,
+            };
+            return self.preview(input, (acl, bal), pss, &fm, tau, &d, laps);
+        }
         let hz = Horizon::with_d(acl, pss, &fm, tau, &d)?;
         laps.lap(Part::Horizon);
         let (z, _) = state_point::<N>(input.z);
@@ -249,16 +258,43 @@ where
         let g = match self.variant {
             Variant::Thesis => hz.g_thesis(&qz, &fzf)?,
             Variant::Exact => hz.g_exact(&qz, &fzf)?,
-            Variant::Preview => {
-                let (ia, ib) = preview_integrals(&hz, &self.q, input.preview, input.spacing)?;
-                hz.g_from(&fzf, &ia, &ib)
-            }
+            // `preview` returned above, with its own exponentials.
             Variant::Regulator
+            | Variant::Preview
             | Variant::Infinite
             | Variant::ComputedTorque
             | Variant::Feedforward
             | Variant::Lqr => SVector::<f64, N>::zeros(),
         };
+        laps.lap(Part::Tracking);
+        Ok((hz.p, g))
+    }
+
+    /// P(t) and g(t) of the `preview` variant: the window's exponentials first (they give Φ
+    /// as well), then the horizon, then the integrals.
+    #[allow(clippy::too_many_arguments)]
+    fn preview(
+        &self,
+        input: &StepInput,
+        (acl, bal): (&SMatrix<f64, N, N>, Balanced<N>),
+        pss: &SMatrix<f64, N, N>,
+        fm: &SMatrix<f64, N, N>,
+        tau: f64,
+        d: &SMatrix<f64, N, N>,
+        laps: &mut impl Laps,
+    ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), SdreError> {
+        let (points, h) = (input.preview, input.spacing);
+        if points.len() < 2 || !(h.is_finite() && h > 0.0) {
+            return Err(SdreError::Preview);
+        }
+        let ex = Exponentials::new(&bal.b, tau, points.len() - 1, h)?;
+        let phi = bal.unbalance(&ex.phi);
+        let hz = Horizon::with_phi(acl, pss, fm, tau, d, bal, &phi)?;
+        laps.lap(Part::Horizon);
+        let (zf, _) = state_point::<N>(input.z_final);
+        let fzf = self.f.component_mul(&zf);
+        let (ia, ib) = preview_integrals_with(&hz, &ex, &self.q, points, h)?;
+        let g = hz.g_from(&fzf, &ia, &ib);
         laps.lap(Part::Tracking);
         Ok((hz.p, g))
     }
@@ -312,9 +348,21 @@ where
         // a poor guess only costs the cold solve.
         let guess = extrapolate(&self.warm, self.history);
         let cache = &mut self.lyap_newton;
-        let sol = care_with::<N, M>(a, e, &qm, guess.as_ref(), &mut |a, c, g| {
-            cache.solve(a, c, g)
-        })?;
+        // The stability check balances the closed loop; the horizon reuses it.
+        let mut balanced: Option<Balanced<N>> = None;
+        let sol = care_checked::<N, M>(
+            a,
+            e,
+            &qm,
+            guess.as_ref(),
+            &mut |a, c, g| cache.solve(a, c, g),
+            &mut |acl| {
+                let b = Balanced::new(acl).ok()?;
+                let s = abscissa_balanced(&b.b);
+                balanced = Some(b);
+                s
+            },
+        )?;
         let known = if sol.cold_start { 0 } else { self.history };
         let [p1, p2, _] = self.warm;
         self.warm = [sol.p, p1, p2];
@@ -333,7 +381,7 @@ where
             laps.lap(Part::Tracking);
             (pss, gss)
         } else {
-            self.finite_horizon(input, &acl, &pss, e, known, laps)?
+            self.finite_horizon(input, (&acl, balanced), &pss, e, known, laps)?
         };
         let diagnostics = Diagnostics {
             abscissa: sol.abscissa,
