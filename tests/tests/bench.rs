@@ -18,6 +18,7 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
         "2000",
         "--warmup",
         "100",
+        "--floor",
         "--json",
         json.to_str().unwrap(),
     ]);
@@ -28,12 +29,21 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
         "{out}"
     );
     assert!(out.contains("unix-socket / iceoryx2 one-way"), "{out}");
+    assert!(out.contains("iceoryx2-bare (the floor) one-way"), "{out}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_bench_meta(&v, "ipc");
     assert_eq!(v["settings"]["samples"], 2000);
     let cases = v["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 6);
+    assert_eq!(cases.len(), 8);
+    let transports: Vec<&str> = cases
+        .iter()
+        .map(|c| c["transport"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        &transports[..4],
+        ["iceoryx2", "iceoryx2", "iceoryx2-bare", "iceoryx2-bare"]
+    );
     for c in cases {
         assert_eq!(c["one_way"]["count"], 2000, "{c}");
         assert_eq!(c["round_trip"]["count"], 2000, "{c}");
@@ -115,7 +125,12 @@ fn bench_loop_reports_the_stage_table() {
     let o = bench_loop(
         &dir.join("runs"),
         &json,
-        &["--prefix", &format!("bl-{}", std::process::id())],
+        &[
+            "--prefix",
+            &format!("bl-{}", std::process::id()),
+            "--schedule",
+            "measured,predicted",
+        ],
     );
     let out = String::from_utf8_lossy(&o.stdout);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -138,15 +153,139 @@ fn bench_loop_reports_the_stage_table() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_bench_meta(&v, "loop");
     assert_eq!(v["settings"]["rate"], 1000.0);
-    assert_eq!(v["trials"].as_array().unwrap().len(), 1);
-    assert_eq!(v["trials"][0]["rate_hz"], 1000.0);
+    let trials = v["trials"].as_array().unwrap();
+    let schedules: Vec<&str> = trials
+        .iter()
+        .map(|t| t["schedule"].as_str().unwrap())
+        .collect();
+    assert_eq!(schedules, ["measured", "predicted"]);
+    for t in trials {
+        assert_eq!(t["rate_hz"], 1000.0);
+        assert!(t["report"]["latency"].as_array().unwrap().len() >= 6);
+    }
+    // The measured schedule computes nothing ahead; the predicted one answers most periods
+    // from gains computed ahead (a state far from its prediction, after a stall, solves again).
+    assert_eq!(trials[0]["report"]["ahead_used"], 0);
+    let used = trials[1]["report"]["ahead_used"].as_u64().unwrap();
+    let again = trials[1]["report"]["recomputed"].as_u64().unwrap();
+    assert!(used > 0 && used + again <= 1001, "{}", trials[1]["report"]);
+    assert!(dir
+        .join("runs/1000hz-event-predicted/summary.json")
+        .exists());
+}
+
+#[test]
+fn bench_step_profiles_both_schedules_part_by_part() {
+    let dir = scratch("bench-step");
+    let json = dir.join("step.json");
+    let o = hand(&[
+        "bench",
+        "step",
+        "--periods",
+        "200",
+        "--repeat",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(
-        v["trials"][0]["report"]["latency"]
-            .as_array()
-            .unwrap()
-            .len()
-            >= 6
+        out.contains("on the critical path") && out.contains("(ahead"),
+        "{out}"
     );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_bench_meta(&v, "step");
+    let profiles = v["profiles"].as_array().unwrap();
+    // The built-in thumb and index, each under both schedules.
+    assert_eq!(profiles.len(), 4);
+    let names = |p: &serde_json::Value| -> Vec<String> {
+        p.as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["part"].as_str().unwrap().to_string())
+            .collect()
+    };
+    for p in profiles {
+        match p["schedule"].as_str().unwrap() {
+            "measured" => {
+                assert_eq!(
+                    names(&p["parts"]),
+                    ["check", "model", "riccati", "lyapunov", "horizon", "tracking", "law"]
+                );
+                assert!(p.get("ahead").is_none());
+            }
+            _ => {
+                assert_eq!(names(&p["parts"]), ["check", "law"]);
+                assert_eq!(names(&p["ahead_parts"])[0], "predict");
+                assert!(
+                    p["ahead"]["median_us"].as_f64().unwrap()
+                        > p["step"]["median_us"].as_f64().unwrap()
+                );
+            }
+        }
+    }
+    let o = hand(&["bench", "step", "--periods", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn bench_scale_measures_joints_fingers_and_rates_with_figures() {
+    let dir = scratch("bench-scale");
+    let json = dir.join("scale.json");
+    let out_dir = dir.join("runs");
+    let o = hand(&[
+        "bench",
+        "scale",
+        "--periods",
+        "100",
+        "--lockstep-duration",
+        "0.2",
+        "--rate-duration",
+        "0.2",
+        "--rates",
+        "500",
+        "--fingers",
+        "2",
+        "--priority",
+        "0",
+        "--prefix",
+        &format!("bs-{}", std::process::id()),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_bench_meta(&v, "scale");
+    let joints: Vec<u64> = v["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["joints"].as_u64().unwrap())
+        .collect();
+    assert_eq!(joints, [1, 1, 2, 2, 3, 3, 4, 4]);
+    let fingers: Vec<u64> = v["throughput"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["fingers"].as_u64().unwrap())
+        .collect();
+    assert_eq!(fingers, [1, 2]);
+    assert!(v["throughput"][0]["times_real_time"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["rates"].as_array().unwrap().len(), 1);
+    for f in [
+        "step-vs-joints.png",
+        "throughput-vs-fingers.png",
+        "rates.png",
+    ] {
+        assert!(out_dir.join(f).metadata().unwrap().len() > 1000, "{f}");
+    }
+    let o = hand(&["bench", "scale", "--fingers", "6"]);
+    assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
