@@ -160,6 +160,13 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         misses,
         controller.failures
     );
+    if controller.computes_ahead() {
+        tracing::info!(
+            "gains computed ahead: {} steps answered from them, {} solved again (state beyond the prediction's tolerance, or another reference)",
+            controller.ahead_used,
+            controller.recomputed
+        );
+    }
     linger(stop, args.linger);
     if controller.failures > 0 {
         return Err(ProcError::Runtime(format!(
