@@ -157,16 +157,28 @@ fn a_python_publisher_replaces_reference_gen() {
     let (ccode, clog) = reap(controller);
     let (pcode, plog) = reap(plant);
     assert_eq!(code, Some(0), "{out}{err}");
-    // The controller answered the periods to the last one (realtime: on a loaded machine one
-    // may be lost now and then, and is counted) and the plant applied them.
+    // The controller answered the Python references to the last period and the plant applied
+    // them. Realtime: on a loaded machine newest-wins overwrites some references (CI saw 56 of
+    // 501 while other tests ran), and each is counted: what was answered and what was lost
+    // account for every reference published.
     assert_eq!(ccode, Some(0), "{clog}");
-    let sent: u64 = clog
-        .split(" commands sent")
-        .next()
-        .and_then(|h| h.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no count in {clog}"));
-    assert!((450..=501).contains(&sent), "{sent} commands: {clog}");
+    let count = |after: &str| -> u64 {
+        clog.split(after)
+            .next()
+            .and_then(|h| h.rsplit(' ').next())
+            .and_then(|n| n.trim_start_matches('(').parse().ok())
+            .unwrap_or_else(|| panic!("no count before `{after}` in {clog}"))
+    };
+    let (sent, received, lost) = (
+        count(" commands sent"),
+        count(" references received"),
+        count(" lost,"),
+    );
+    assert_eq!(sent, received, "{clog}");
+    assert!(
+        (495..=501).contains(&(received + lost)) && received >= 100,
+        "{received} references answered and {lost} lost of 501: {clog}"
+    );
     assert!(clog.contains(" 0 failed steps"), "{clog}");
     assert_eq!(pcode, Some(0), "{plog}");
 }

@@ -264,8 +264,8 @@ pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
     service: PubSub<T>,
     subscriber: Subscriber<Svc, T, Stamp>,
     /// The stream's wake-up events, for a consumer that blocks on them (`ipc.wake = "event"`).
-    /// A polling consumer has none: a publisher then signals nobody on its account, which
-    /// saves it a system call per listener and sample.
+    /// A polling consumer has none: a publisher then has nobody to signal on its account
+    /// (measured no faster in `hand bench ipc` on the development VM, but never slower).
     listener: Option<Listener<Svc>>,
     next_seq: Option<u64>,
     /// The publisher the sequence numbers come from (a new one starts its own sequence).
