@@ -4,10 +4,8 @@
 
 use controller::Controller;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use hand::inprocess::{run_in_process, Row};
-use reference_gen::RefGen;
+use hand::bench::step::workload;
 use shared::config;
-use shared::msg::ReferenceSample;
 use shared::sdre::Variant;
 
 fn load(name: &str) -> config::Config {
@@ -18,33 +16,22 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("controller_step");
     for name in ["thumb-sine-preview", "index-sine-preview"] {
         let base = load(name);
-        let rows: Vec<Row> = run_in_process(&base, |_, _| {}).unwrap();
+        // 2000 consecutive periods from the middle of the `preview` run, cycled. The warm start
+        // restarts cold once per cycle, as after a restart in service.
+        let (rows, samples) = workload(&base, Some(3000), 2000).unwrap();
         for variant in [Variant::Thesis, Variant::Preview, Variant::Infinite] {
             let mut cfg = base.clone();
             cfg.variant = variant;
             let mut controller = Controller::new(&cfg);
-            // 2000 consecutive periods from the middle of the run, cycled; their reference
-            // samples are filled beforehand (sampling the reference is not the controller's
-            // work). The warm start restarts cold once per cycle, as after a restart in service.
-            let picks: Vec<usize> = (3000..5000).collect();
-            let gen = RefGen::new(&cfg);
-            let samples: Vec<Box<ReferenceSample>> = picks
-                .iter()
-                .map(|&k| {
-                    let mut r = Box::new(shared::msg::blank::<ReferenceSample>());
-                    gen.fill(k as u64, 0, 0, &mut r);
-                    r
-                })
-                .collect();
             let mut i = 0usize;
             group.bench_function(
                 BenchmarkId::new(name.trim_end_matches("-sine-preview"), variant.name()),
                 |b| {
                     b.iter(|| {
-                        let r = &rows[picks[i]];
+                        let r = &rows[i];
                         let out = controller.step(&samples[i], &r.q, &r.qd);
                         assert!(out.error.is_none());
-                        i = (i + 1) % picks.len();
+                        i = (i + 1) % rows.len();
                         out.tau
                     })
                 },

@@ -33,7 +33,9 @@ pub struct Plant {
     pub qd: [f64; MAX_JOINTS],
 }
 
-fn advance<const J: usize>(
+/// Advance (`q`, `qd`) by `dt` under `tau` held, in `substeps` RK4 steps; false when a step
+/// fails (not finite, or M(q) singular).
+pub(crate) fn advance<const J: usize>(
     d: &Dynamics<J>,
     q: &mut [f64; MAX_JOINTS],
     qd: &mut [f64; MAX_JOINTS],

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, Context};
 use clap::Args;
 use serde::Serialize;
-use shared::config::{self, Hand, Mode, Schedule};
+use shared::config::{self, Hand, Schedule};
 
 use super::machine::{self, Machine};
 use super::step::{profile, Profile};
@@ -107,21 +107,19 @@ fn finger_of(n: usize) -> String {
     )
 }
 
-/// The first `n` fingers of the five-finger hand with the grasp's weights, sine references.
-fn hand_of(n: usize, schedule: Schedule) -> String {
+/// The first `n` fingers of the five-finger hand with the grasp's weights, sine references,
+/// and the run's own `settings` (TOML tables), as one validated hand.
+fn hand_of(n: usize, schedule: Schedule, settings: &str) -> Result<Hand, Failure> {
     let names = ["thumb", "index", "middle", "ring", "little"];
     let fingers: String = names[..n]
         .iter()
         .map(|f| format!("[[finger]]\npreset = \"{f}\"\n"))
         .collect();
-    format!(
-        "name = \"hand-{n}\"\n{fingers}[controller]\nvariant = \"preview\"\nschedule = \"{}\"\nq = [0.7e9, 7.7e3]\nr = [0.2e12]\nf = [0.7e9, 7.7e3]\n[reference]\nkind = \"sine\"\namplitude = 0.3\noffset = 0.5\n",
+    let text = format!(
+        "name = \"hand-{n}\"\n{fingers}[controller]\nvariant = \"preview\"\nschedule = \"{}\"\nq = [0.7e9, 7.7e3]\nr = [0.2e12]\nf = [0.7e9, 7.7e3]\n[reference]\nkind = \"sine\"\namplitude = 0.3\noffset = 0.5\n{settings}",
         schedule.name()
-    )
-}
-
-fn parse_hand(text: &str, name: &str) -> Result<Hand, Failure> {
-    config::parse_hand(text, Path::new("hand bench scale"), name).map_err(usage)
+    );
+    config::parse_hand(&text, Path::new("hand bench scale"), &format!("hand-{n}")).map_err(usage)
 }
 
 /// The step against the joint count, both schedules.
@@ -154,14 +152,13 @@ fn throughput(
 ) -> Result<Vec<Throughput>, Failure> {
     let mut out = Vec::new();
     for n in 1..=args.fingers {
-        let mut hand = parse_hand(&hand_of(n, args.schedule), &format!("hand-{n}"))?;
-        let mut src = hand.source.clone();
-        src.run.duration = args.lockstep_duration;
-        src.ipc.mode = Mode::Lockstep;
-        src.ipc.wake = args.lockstep_wake;
-        src.ipc.prefix = args.prefix.clone();
-        hand = config::hand_from_file(src, Path::new("hand bench scale"), &format!("hand-{n}"))
-            .map_err(usage)?;
+        let settings = format!(
+            "[run]\nduration = {:?}\n[ipc]\nmode = \"lockstep\"\nwake = \"{}\"\nprefix = \"{}\"\n",
+            args.lockstep_duration,
+            args.lockstep_wake.name(),
+            args.prefix
+        );
+        let hand = hand_of(n, args.schedule, &settings)?;
         let run_dir = dir.join(format!("lockstep-{n}-fingers"));
         let started = std::time::Instant::now();
         crate::set_run::processes(&hand, &run_dir, lock)?;
@@ -192,20 +189,20 @@ fn rates(
         if crate::sim_cmd::interrupted() {
             break;
         }
-        let hand = parse_hand(&hand_of(args.fingers, args.schedule), "hand-rate")?;
-        let mut src = hand.source.clone();
-        src.run.period = 1.0 / rate;
-        src.run.duration = (args.rate_duration * rate).round().max(1.0) / rate;
-        src.ipc.mode = Mode::Realtime;
-        src.ipc.wake = config::Wake::Hybrid;
-        src.ipc.prefix = args.prefix.clone();
+        let mut settings = format!(
+            "[run]\nperiod = {:?}\nduration = {:?}\n[ipc]\nmode = \"realtime\"\nwake = \"hybrid\"\nprefix = \"{}\"\n",
+            1.0 / rate,
+            (args.rate_duration * rate).round().max(1.0) / rate,
+            args.prefix
+        );
         if args.priority > 0 {
-            src.realtime.priority = Some(args.priority);
-            src.realtime.lock_memory = Some(true);
+            settings += &format!(
+                "[realtime]\npriority = {}\nlock_memory = true\n",
+                args.priority
+            );
         }
         let name = format!("hand-{}-{}hz", args.fingers, rate.round());
-        let hand =
-            config::hand_from_file(src, Path::new("hand bench scale"), &name).map_err(usage)?;
+        let hand = hand_of(args.fingers, args.schedule, &settings)?;
         let reports = crate::set_run::processes(&hand, &dir.join(&name), lock)?;
         let streams = || reports.iter().flat_map(|r| r.streams.iter());
         let misses: u64 = streams().map(|s| s.deadline_misses).sum();

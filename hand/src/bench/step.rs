@@ -110,10 +110,16 @@ impl Times {
     }
 }
 
-/// The states and references of `periods` consecutive periods of a real run.
-pub fn workload(cfg: &Config, periods: usize) -> Result<(Vec<Row>, Vec<Box<ReferenceSample>>)> {
+/// The states and references of `periods` consecutive periods of a real run from period
+/// `start` (`None`: a third of the run on); the references filled beforehand (sampling the
+/// reference is not the controller's work).
+pub fn workload(
+    cfg: &Config,
+    start: Option<usize>,
+    periods: usize,
+) -> Result<(Vec<Row>, Vec<Box<ReferenceSample>>)> {
     let rows = run_in_process(cfg, |_, _| {}).map_err(|e| anyhow!("{e}"))?;
-    let start = rows.len() / 3;
+    let start = start.unwrap_or(rows.len() / 3).min(rows.len());
     let end = (start + periods).min(rows.len());
     let gen = RefGen::new(cfg);
     let refs = (start..end)
@@ -130,7 +136,7 @@ pub fn workload(cfg: &Config, periods: usize) -> Result<(Vec<Row>, Vec<Box<Refer
 pub fn profile(cfg: &Config, schedule: Schedule, periods: usize, repeat: usize) -> Result<Profile> {
     let mut cfg = cfg.clone();
     cfg.prediction.schedule = schedule;
-    let (rows, refs) = workload(&cfg, periods)?;
+    let (rows, refs) = workload(&cfg, None, periods)?;
     let (mut step, mut ahead) = (Times::new()?, Times::new()?);
     for _ in 0..repeat.max(1) {
         let mut c = Controller::new(&cfg);

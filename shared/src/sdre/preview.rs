@@ -208,7 +208,6 @@ fn held_tail<const N: usize>(
 /// exponential and powers of the segment's (e^{B jh} = (e^{B h})^j), so the horizon needs no
 /// exponential of its own. Every factor decays.
 pub struct Exponentials<const N: usize> {
-    pub tau: f64,
     full: usize,
     rho: f64,
     whole: Moments<N>,
@@ -254,7 +253,6 @@ impl<const N: usize> Exponentials<N> {
             phi = et * phi;
         }
         Ok(Exponentials {
-            tau,
             full,
             rho,
             whole,

@@ -60,11 +60,6 @@ where
         Ok(())
     }
 
-    /// Whether gains computed ahead are waiting.
-    pub fn has_gains(&self) -> bool {
-        self.ahead.is_some()
-    }
-
     /// Drop the gains computed ahead.
     pub fn discard_gains(&mut self) {
         self.ahead = None;
@@ -108,7 +103,8 @@ where
 }
 
 impl<const J: usize, const N: usize, const M: usize, const K: usize> Tracker<J, N, M, K> {
-    /// The model's state `dt` ahead of (`q`, `qd`) under the torques `tau` held (one RK4 step).
+    /// The model's state `dt` ahead of (`q`, `qd`) under the torques `tau` held: one step of
+    /// the plant's integrator on the controller's model.
     pub fn predict(
         &self,
         q: &[f64],
@@ -116,15 +112,10 @@ impl<const J: usize, const N: usize, const M: usize, const K: usize> Tracker<J, 
         tau: &[f64],
         dt: f64,
     ) -> Option<([f64; MAX_JOINTS], [f64; MAX_JOINTS])> {
-        let x = SVector::<f64, J>::from_fn(|i, _| q[i]);
-        let v = SVector::<f64, J>::from_fn(|i, _| qd[i]);
-        let t = SVector::<f64, J>::from_fn(|i, _| tau[i]);
-        let (xn, vn) = self.dynamics.rk4(&x, &v, &t, dt)?;
-        let (mut qo, mut qdo) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
-        for i in 0..J {
-            qo[i] = xn[i];
-            qdo[i] = vn[i];
-        }
-        Some((qo, qdo))
+        let (mut qo, mut qdo, mut t) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        qo[..J].copy_from_slice(&q[..J]);
+        qdo[..J].copy_from_slice(&qd[..J]);
+        t[..J].copy_from_slice(&tau[..J]);
+        crate::plant::advance(&self.dynamics, &mut qo, &mut qdo, &t, dt, 1).then_some((qo, qdo))
     }
 }

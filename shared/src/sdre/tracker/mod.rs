@@ -489,9 +489,6 @@ impl AnyTracker {
     ) -> Result<(), SdreError> {
         each!(self, t => t.prepare_with(input, laps))
     }
-    pub fn has_gains(&self) -> bool {
-        each!(self, t => t.has_gains())
-    }
     pub fn discard_gains(&mut self) {
         each!(self, t => t.discard_gains())
     }
