@@ -139,26 +139,27 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         stop,
     )?;
     let mut controller = Controller::new(&cfg);
-    let mut misses = 0u64;
+    let mut tally = Tally::default();
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
     shared::process::sd::ready("controller");
     let guard = LoopGuard::enter();
-    let finished = run_loop(&cfg, &mut controller, &mut ports, &mut misses, stop)?;
+    let finished = run_loop(&cfg, &mut controller, &mut ports, &mut tally, stop)?;
     drop(guard);
     if !finished {
         return Ok(());
     }
     tracing::info!(
-        "done: {} commands sent, {} references received ({} lost, {}), {} states lost ({}), {} deadline misses, {} failed steps",
+        "done: {} commands sent, {} references received ({} lost, {}), {} states lost ({}), {} deadline misses, {} failed steps, {} references before the first state (not answered)",
         ports.commands.sent(),
         ports.references.received,
         ports.references.lost,
         ports.references_rejected.describe(ports.references.out_of_order),
         ports.states.lost,
         ports.states_rejected.describe(ports.states.out_of_order),
-        misses,
-        controller.failures
+        tally.misses,
+        controller.failures,
+        tally.stateless
     );
     if controller.computes_ahead() {
         tracing::info!(
@@ -177,12 +178,21 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     Ok(())
 }
 
+/// What the loop counts besides the ports' own counters.
+#[derive(Default)]
+struct Tally {
+    /// Commands that left after the next period's deadline (realtime).
+    misses: u64,
+    /// References received before the first state arrived (realtime), so not answered.
+    stateless: u64,
+}
+
 /// The periodic loop; true when it ran to the last period, false when stopped.
 fn run_loop(
     cfg: &Config,
     controller: &mut Controller,
     ports: &mut Ports,
-    misses: &mut u64,
+    tally: &mut Tally,
     stop: &AtomicBool,
 ) -> Result<bool, ProcError> {
     let period_ns = (cfg.period * 1e9) as u64;
@@ -223,13 +233,14 @@ fn run_loop(
             }
         }
         let Some(x) = known else {
-            continue; // realtime: no state yet, skip this reference
+            tally.stateless += 1; // realtime: no state yet, skip this reference
+            continue;
         };
         let mut out = controller.step(r, &x.q, &x.qd);
         note_failure(ports, controller, &out, r.t);
         // Realtime: the command is late when it leaves after the next period's deadline.
         if cfg.mode == Mode::Realtime && monotonic_ns() > r.scheduled_ns + period_ns {
-            *misses += 1;
+            tally.misses += 1;
             out.flags |= CommandFlags::LATE;
         }
         if r.scheduled_ns != 0 {
@@ -244,7 +255,7 @@ fn run_loop(
             reference: rstamp,
             state_seq: x.seq,
             received_ns,
-            misses: *misses,
+            misses: tally.misses,
         };
         publish(ports, &answer, &out)?;
         ahead(controller, sample, &x, &out.tau, period_ns);

@@ -169,12 +169,15 @@ fn a_python_publisher_replaces_reference_gen() {
             .and_then(|n| n.trim_start_matches('(').parse().ok())
             .unwrap_or_else(|| panic!("no count before `{after}` in {clog}"))
     };
-    let (sent, received, lost) = (
+    let (sent, received, lost, stateless) = (
         count(" commands sent"),
         count(" references received"),
         count(" lost,"),
+        count(" references before the first state"),
     );
-    assert_eq!(sent, received, "{clog}");
+    // A reference that came before the plant's first state is not answered (CI saw one).
+    assert_eq!(sent + stateless, received, "{clog}");
+    assert!(stateless <= 5, "{clog}");
     assert!(
         (495..=501).contains(&(received + lost)) && received >= 100,
         "{received} references answered and {lost} lost of 501: {clog}"
