@@ -60,6 +60,9 @@ pub enum Command {
     Soak(crate::soak::SoakArgs),
     /// Record a set that something else started (systemd, a shell) until it stops or Ctrl-C.
     Record(crate::record_cmd::RecordArgs),
+    /// Republish a running set beyond the box, decimated: Zenoh (binary or JSON samples,
+    /// liveliness) and, with --ros2, ROS 2 JointState and diagnostics. Publishes only.
+    Gateway(crate::gateway::GatewayArgs),
     /// Install the five binaries and the deployment kit (systemd units, logind drop-in, limits,
     /// udev rule) on this machine.
     Install(crate::install::InstallArgs),
@@ -128,6 +131,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Sim(args) => crate::sim_cmd::sim(args),
         Command::Soak(args) => crate::soak::soak(args),
         Command::Record(args) => crate::record_cmd::record(args),
+        Command::Gateway(args) => crate::gateway::gateway(args),
         Command::Install(args) => crate::install::install(&args),
         Command::Compare(args) => crate::compare::compare(&args),
         Command::Bench(b) => match b.what {

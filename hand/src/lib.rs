@@ -2,8 +2,10 @@
 
 pub mod bench;
 pub mod cli;
+pub mod columns;
 pub mod compare;
 pub mod failure;
+pub mod gateway;
 pub mod hand_summary;
 pub mod inprocess;
 pub mod install;

@@ -7,12 +7,8 @@
 use csv::StringRecord;
 use shared::model::MAX_JOINTS;
 
+use crate::columns::{self, Cols, Name};
 use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
-
-/// Per-joint column names `p1 … pn`.
-fn cols(p: &'static str, n: usize) -> impl Iterator<Item = String> {
-    (1..=n).map(move |j| format!("{p}{j}"))
-}
 
 /// Append every value as a field (shortest round-trip decimal floats).
 pub fn floats(rec: &mut StringRecord, v: &[f64]) {
@@ -40,174 +36,142 @@ pub fn join(fields: &[&dyn std::fmt::Display]) -> StringRecord {
     rec
 }
 
-/// A CSV header: the fixed columns, then the per-joint or per-channel ones.
-fn header(fixed: &[&str], more: impl IntoIterator<Item = String>) -> StringRecord {
-    fixed.iter().map(|s| s.to_string()).chain(more).collect()
+/// The columns' names.
+struct Header(StringRecord);
+
+impl Cols for Header {
+    fn u64(&mut self, name: Name, _: &mut u64) {
+        self.0.push_field(&name.to_string());
+    }
+    fn u32(&mut self, name: Name, _: &mut u32) {
+        self.0.push_field(&name.to_string());
+    }
+    fn seq_or_none(&mut self, name: Name, _: &mut u64) {
+        self.0.push_field(&name.to_string());
+    }
+    fn f64(&mut self, name: Name, _: &mut f64) {
+        self.0.push_field(&name.to_string());
+    }
+    fn code(&mut self, name: Name, _: &mut u32, _: fn(u32) -> &'static str) {
+        self.0.push_field(&name.to_string());
+    }
+}
+
+/// One row's values.
+struct Line {
+    rec: StringRecord,
+    buf: String,
+}
+
+impl Line {
+    fn new() -> Self {
+        Line {
+            rec: StringRecord::with_capacity(512, 24 + 3 * MAX_JOINTS),
+            buf: String::with_capacity(24),
+        }
+    }
+}
+
+impl Cols for Line {
+    fn u64(&mut self, _: Name, v: &mut u64) {
+        field(&mut self.rec, &mut self.buf, v);
+    }
+    fn u32(&mut self, _: Name, v: &mut u32) {
+        field(&mut self.rec, &mut self.buf, v);
+    }
+    fn seq_or_none(&mut self, _: Name, v: &mut u64) {
+        // -1: none (the initial state, or a state sent again), so the column stays integer.
+        let s = if *v == u64::MAX { -1 } else { *v as i64 };
+        field(&mut self.rec, &mut self.buf, &s);
+    }
+    fn f64(&mut self, _: Name, v: &mut f64) {
+        field(&mut self.rec, &mut self.buf, v);
+    }
+    fn code(&mut self, _: Name, v: &mut u32, text: fn(u32) -> &'static str) {
+        self.rec.push_field(text(*v));
+    }
+}
+
+fn header_of(walk: impl FnOnce(&mut Header)) -> StringRecord {
+    let mut h = Header(StringRecord::new());
+    walk(&mut h);
+    h.0
+}
+
+fn line_of(walk: impl FnOnce(&mut Line)) -> StringRecord {
+    let mut l = Line::new();
+    walk(&mut l);
+    l.rec
+}
+
+/// A row of zeros, for the headers.
+fn zero_ref() -> RefRow {
+    RefRow {
+        stamp: Default::default(),
+        received_ns: 0,
+        k: 0,
+        t: 0.0,
+        scheduled_ns: 0,
+        deadline_misses: 0,
+        z: [0.0; MAX_JOINTS],
+        zd: [0.0; MAX_JOINTS],
+        zdd: [0.0; MAX_JOINTS],
+    }
 }
 
 /// `reference.csv`: z(t_k) with its rates, the schedule and the generator's misses.
 pub fn reference_header(n: usize) -> StringRecord {
-    header(
-        &[
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "k",
-            "t",
-            "scheduled_ns",
-            "deadline_misses",
-        ],
-        cols("z", n).chain(cols("zd", n)).chain(cols("zdd", n)),
-    )
+    header_of(|h| columns::reference(&mut zero_ref(), n, h))
 }
 
 pub fn reference_line(r: &RefRow, n: usize) -> StringRecord {
-    let mut s = join(&[
-        &r.stamp.seq,
-        &r.stamp.published_ns,
-        &r.received_ns,
-        &r.k,
-        &r.t,
-        &r.scheduled_ns,
-        &r.deadline_misses,
-    ]);
-    for v in [&r.z, &r.zd, &r.zdd] {
-        floats(&mut s, &v[..n]);
-    }
-    s
+    line_of(|l| columns::reference(&mut { *r }, n, l))
 }
 
 /// `state.csv`: x(t_k), where it comes from (`simulated`, `estimated`, `measured`) and what
 /// command it answers (-1 for x(0) and a state sent again).
 pub fn state_header(n: usize) -> StringRecord {
-    header(
-        &[
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "k",
-            "t",
-            "source",
-            "command_seq",
-            "origin_ns",
-            "commands_lost",
-            "command_received_ns",
-        ],
-        cols("q", n).chain(cols("qd", n)),
-    )
+    let mut row = StateRow {
+        stamp: Default::default(),
+        received_ns: 0,
+        s: shared::msg::blank(),
+    };
+    header_of(|h| columns::state(&mut row, n, h))
 }
 
 pub fn state_line(r: &StateRow, n: usize) -> StringRecord {
-    let s = &r.s;
-    // -1: no command (the initial state, or a state sent again), so the column stays integer.
-    let cmd_seq = if s.command_seq == u64::MAX {
-        -1
-    } else {
-        s.command_seq as i64
-    };
-    let mut line = join(&[
-        &r.stamp.seq,
-        &r.stamp.published_ns,
-        &r.received_ns,
-        &s.k,
-        &s.t,
-        &s.source.name(),
-        &cmd_seq,
-        &s.origin_ns,
-        &s.commands_lost,
-        &s.command_received_ns,
-    ]);
-    floats(&mut line, &s.q[..n]);
-    floats(&mut line, &s.qd[..n]);
-    line
+    line_of(|l| columns::state(&mut { *r }, n, l))
 }
 
 /// `command.csv`: the torques with what they answer and the step's diagnostics.
 pub fn command_header(n: usize) -> StringRecord {
-    header(
-        &[
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "k",
-            "t",
-            "flags",
-            "reference_seq",
-            "state_seq",
-            "origin_ns",
-            "controller_received_ns",
-            "abscissa",
-            "riccati_residual",
-            "solve_ns",
-            "cold_start",
-            "newton_iterations",
-            "deadline_misses",
-            "references_lost",
-            "states_lost",
-        ],
-        cols("tau", n),
-    )
+    let mut row = CmdRow {
+        stamp: Default::default(),
+        received_ns: 0,
+        c: shared::msg::blank(),
+    };
+    header_of(|h| columns::command(&mut row, n, h))
 }
 
 pub fn command_line(r: &CmdRow, n: usize) -> StringRecord {
-    let c = &r.c;
-    let mut line = join(&[
-        &r.stamp.seq,
-        &r.stamp.published_ns,
-        &r.received_ns,
-        &c.k,
-        &c.t,
-        &c.flags,
-        &c.reference_seq,
-        &c.state_seq,
-        &c.origin_ns,
-        &c.received_ns,
-        &c.abscissa,
-        &c.residual,
-        &c.solve_ns,
-        &c.cold_start,
-        &c.newton_iterations,
-        &c.deadline_misses,
-        &c.references_lost,
-        &c.states_lost,
-    ]);
-    floats(&mut line, &c.tau[..n]);
-    line
+    line_of(|l| columns::command(&mut { *r }, n, l))
 }
 
 /// `servo.csv`: one row per frame the bridge wrote, with the pulse of every channel.
 pub fn servo_header(channels: &[u32]) -> StringRecord {
-    header(
-        &[
-            "seq",
-            "published_ns",
-            "recorded_ns",
-            "frame",
-            "k",
-            "output",
-            "write_started_ns",
-            "write_done_ns",
-            "serial_failures",
-        ],
-        channels.iter().map(|c| format!("ch{c}_us")),
-    )
+    let mut row = ServoRow {
+        stamp: Default::default(),
+        received_ns: 0,
+        s: shared::msg::blank(),
+    };
+    let used = channels.len().min(shared::msg::MAX_CHANNELS);
+    row.s.channels = used as u32;
+    row.s.channel[..used].copy_from_slice(&channels[..used]);
+    header_of(|h| columns::servo(&mut row, h))
 }
 
 pub fn servo_line(r: &ServoRow) -> StringRecord {
-    let s = &r.s;
-    let mut line = join(&[
-        &r.stamp.seq,
-        &r.stamp.published_ns,
-        &r.received_ns,
-        &s.frame,
-        &s.k,
-        &s.output.name(),
-        &s.write_started_ns,
-        &s.write_done_ns,
-        &s.serial_failures,
-    ]);
-    floats(&mut line, s.used_pulses());
-    line
+    line_of(|l| columns::servo(&mut { *r }, l))
 }
 
 #[cfg(test)]

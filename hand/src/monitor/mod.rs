@@ -96,7 +96,7 @@ fn key() -> Result<Key> {
 
 /// The fingers of the set on `prefix`, from its services `<prefix>/<finger>/state`: the
 /// five-finger hand's in anatomical order, then any others by name.
-fn fingers_of(prefix: &str) -> Vec<String> {
+pub fn fingers_of(prefix: &str) -> Vec<String> {
     let head = format!("{prefix}/");
     let mut out: Vec<String> = shared::ipc::services_under(prefix)
         .unwrap_or_default()

@@ -23,12 +23,13 @@ pub fn verbosity(verbose: u8, quiet: bool) -> i8 {
     }
 }
 
-/// The default filter of a verbosity.
+/// The default filter of a verbosity (the Zenoh engine of `hand gateway` and the remote
+/// views one step quieter: its session lines are not ours).
 fn level(verbosity: i8) -> &'static str {
     match verbosity {
         ..=-1 => "warn",
-        0 => "info",
-        1 => "debug",
+        0 => "info,zenoh=warn",
+        1 => "debug,zenoh=info",
         _ => "trace",
     }
 }

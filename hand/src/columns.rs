@@ -1,0 +1,158 @@
+//! The columns of every recorded stream, listed once: the CSV files (`stream_csv`), the
+//! gateway's binary layout and its JSON (`gateway::wire`) all walk these lists, so a column
+//! added here appears in all three, in the same order, under the same name.
+//!
+//! A list visits a row's fields by mutable reference: writers read them, the wire's decoder
+//! fills them.
+
+use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
+
+/// A column's name: fixed, per joint (`z1 … zn`), or per servo channel (`ch<c>_us`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Name {
+    Fixed(&'static str),
+    /// The stem and the joint's index from 1.
+    Joint(&'static str, usize),
+    /// A servo channel's number.
+    Channel(u32),
+    /// A servo channel's number as a column of its own (`ch<i>`; the wire only).
+    ChannelId(usize),
+}
+
+impl std::fmt::Display for Name {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Name::Fixed(s) => f.write_str(s),
+            Name::Joint(s, j) => write!(f, "{s}{j}"),
+            Name::Channel(c) => write!(f, "ch{c}_us"),
+            Name::ChannelId(i) => write!(f, "channel{i}"),
+        }
+    }
+}
+
+/// What walks the columns. Every column is one of these kinds (each 8 bytes on the wire).
+pub trait Cols {
+    /// An unsigned integer.
+    fn u64(&mut self, name: Name, v: &mut u64);
+    /// An unsigned 32-bit integer (a u64 on the wire).
+    fn u32(&mut self, name: Name, v: &mut u32);
+    /// A sequence number with `u64::MAX` for none, written as a signed integer, −1 for none.
+    fn seq_or_none(&mut self, name: Name, v: &mut u64);
+    fn f64(&mut self, name: Name, v: &mut f64);
+    /// A named code (a state's `source`, a frame's `output`): its name in the CSV, its number
+    /// on the wire.
+    fn code(&mut self, name: Name, v: &mut u32, text: fn(u32) -> &'static str);
+    /// Whether columns that only the wire carries are walked (the servo channels' numbers,
+    /// the consumers' rejection counts).
+    fn wire(&self) -> bool {
+        false
+    }
+}
+
+/// Per-joint floats `stem1 … stemn`.
+fn joints(c: &mut impl Cols, stem: &'static str, v: &mut [f64]) {
+    for (j, x) in v.iter_mut().enumerate() {
+        c.f64(Name::Joint(stem, j + 1), x);
+    }
+}
+
+/// `reference.csv`: z(t_k) with its rates, the schedule and the generator's misses.
+pub fn reference(r: &mut RefRow, n: usize, c: &mut impl Cols) {
+    c.u64(Name::Fixed("seq"), &mut r.stamp.seq);
+    c.u64(Name::Fixed("published_ns"), &mut r.stamp.published_ns);
+    c.u64(Name::Fixed("recorded_ns"), &mut r.received_ns);
+    c.u64(Name::Fixed("k"), &mut r.k);
+    c.f64(Name::Fixed("t"), &mut r.t);
+    c.u64(Name::Fixed("scheduled_ns"), &mut r.scheduled_ns);
+    c.u64(Name::Fixed("deadline_misses"), &mut r.deadline_misses);
+    joints(c, "z", &mut r.z[..n]);
+    joints(c, "zd", &mut r.zd[..n]);
+    joints(c, "zdd", &mut r.zdd[..n]);
+}
+
+fn source_name(v: u32) -> &'static str {
+    shared::msg::Source(v).name()
+}
+
+/// `state.csv`: x(t_k), where it comes from (`simulated`, `estimated`, `measured`) and what
+/// command it answers (−1 for x(0) and a state sent again).
+pub fn state(r: &mut StateRow, n: usize, c: &mut impl Cols) {
+    let s = &mut r.s;
+    c.u64(Name::Fixed("seq"), &mut r.stamp.seq);
+    c.u64(Name::Fixed("published_ns"), &mut r.stamp.published_ns);
+    c.u64(Name::Fixed("recorded_ns"), &mut r.received_ns);
+    c.u64(Name::Fixed("k"), &mut s.k);
+    c.f64(Name::Fixed("t"), &mut s.t);
+    c.code(Name::Fixed("source"), &mut s.source.0, source_name);
+    c.seq_or_none(Name::Fixed("command_seq"), &mut s.command_seq);
+    c.u64(Name::Fixed("origin_ns"), &mut s.origin_ns);
+    c.u64(Name::Fixed("commands_lost"), &mut s.commands_lost);
+    c.u64(
+        Name::Fixed("command_received_ns"),
+        &mut s.command_received_ns,
+    );
+    joints(c, "q", &mut s.q[..n]);
+    joints(c, "qd", &mut s.qd[..n]);
+    if c.wire() {
+        c.u64(Name::Fixed("commands_rejected"), &mut s.commands_rejected);
+    }
+}
+
+/// `command.csv`: the torques with what they answer and the step's diagnostics.
+pub fn command(r: &mut CmdRow, n: usize, c: &mut impl Cols) {
+    let m = &mut r.c;
+    c.u64(Name::Fixed("seq"), &mut r.stamp.seq);
+    c.u64(Name::Fixed("published_ns"), &mut r.stamp.published_ns);
+    c.u64(Name::Fixed("recorded_ns"), &mut r.received_ns);
+    c.u64(Name::Fixed("k"), &mut m.k);
+    c.f64(Name::Fixed("t"), &mut m.t);
+    c.u32(Name::Fixed("flags"), &mut m.flags.0);
+    c.u64(Name::Fixed("reference_seq"), &mut m.reference_seq);
+    c.u64(Name::Fixed("state_seq"), &mut m.state_seq);
+    c.u64(Name::Fixed("origin_ns"), &mut m.origin_ns);
+    c.u64(Name::Fixed("controller_received_ns"), &mut m.received_ns);
+    c.f64(Name::Fixed("abscissa"), &mut m.abscissa);
+    c.f64(Name::Fixed("riccati_residual"), &mut m.residual);
+    c.u64(Name::Fixed("solve_ns"), &mut m.solve_ns);
+    c.u32(Name::Fixed("cold_start"), &mut m.cold_start);
+    c.u32(Name::Fixed("newton_iterations"), &mut m.newton_iterations);
+    c.u64(Name::Fixed("deadline_misses"), &mut m.deadline_misses);
+    c.u64(Name::Fixed("references_lost"), &mut m.references_lost);
+    c.u64(Name::Fixed("states_lost"), &mut m.states_lost);
+    joints(c, "tau", &mut m.tau[..n]);
+    if c.wire() {
+        c.u64(
+            Name::Fixed("references_rejected"),
+            &mut m.references_rejected,
+        );
+        c.u64(Name::Fixed("states_rejected"), &mut m.states_rejected);
+    }
+}
+
+fn output_name(v: u32) -> &'static str {
+    shared::msg::OutputState(v).name()
+}
+
+/// `servo.csv`: one row per frame the bridge wrote, with the pulse of every channel (the wire
+/// carries the channels' numbers before their pulses).
+pub fn servo(r: &mut ServoRow, c: &mut impl Cols) {
+    let s = &mut r.s;
+    c.u64(Name::Fixed("seq"), &mut r.stamp.seq);
+    c.u64(Name::Fixed("published_ns"), &mut r.stamp.published_ns);
+    c.u64(Name::Fixed("recorded_ns"), &mut r.received_ns);
+    c.u64(Name::Fixed("frame"), &mut s.frame);
+    c.u64(Name::Fixed("k"), &mut s.k);
+    c.code(Name::Fixed("output"), &mut s.output.0, output_name);
+    c.u64(Name::Fixed("write_started_ns"), &mut s.write_started_ns);
+    c.u64(Name::Fixed("write_done_ns"), &mut s.write_done_ns);
+    c.u64(Name::Fixed("serial_failures"), &mut s.serial_failures);
+    let used = (s.channels as usize).min(shared::msg::MAX_CHANNELS);
+    if c.wire() {
+        for (i, ch) in s.channel[..used].iter_mut().enumerate() {
+            c.u32(Name::ChannelId(i + 1), ch);
+        }
+    }
+    for i in 0..used {
+        c.f64(Name::Channel(s.channel[i]), &mut s.pulse_us[i]);
+    }
+}

@@ -1,0 +1,200 @@
+//! `hand gateway --prefix P [--zenoh CONFIG] [--ros2] [--rate HZ]`: republish a running set's
+//! streams beyond the box, decimated, without ever being in its control path. One thread
+//! drains the set's shared memory into a bounded ring ([`tap`]); another puts what it takes on
+//! Zenoh ([`zenoh_out`]) and, with `--ros2`, on ROS 2 topics ([`ros_out`]). The gateway only
+//! publishes: it accepts nothing from the network and writes nothing into the set.
+
+pub mod decimate;
+pub mod ros_out;
+pub mod tap;
+pub mod wire;
+pub mod zenoh_out;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Context};
+use clap::Args;
+
+use crate::failure::{runtime, usage, Failure};
+use tap::{Counts, Item, Taps};
+
+#[derive(Debug, Args)]
+pub struct GatewayArgs {
+    /// Service prefix of the set to republish (every finger under it).
+    #[arg(long, default_value = "hand")]
+    pub prefix: String,
+    /// A Zenoh configuration file (JSON5) for the gateway's session; without it the gateway is
+    /// a peer listening on tcp/127.0.0.1:7447 only (see configs/zenoh-gateway-tls.json5).
+    #[arg(long)]
+    pub zenoh: Option<PathBuf>,
+    /// Also publish ROS 2 topics (JointState per finger, diagnostics) through DDS.
+    #[arg(long)]
+    pub ros2: bool,
+    /// ROS 2 domain id (0 to 232).
+    #[arg(long, default_value_t = 0)]
+    pub ros2_domain: u16,
+    /// Samples per second and stream, in the set's own time (0 for every sample), 0 to 10000.
+    #[arg(long, default_value_t = 100)]
+    pub rate: u32,
+    /// Put JSON objects (the CSV columns by name) instead of the binary layout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Kept samples waiting for the network side.
+const RING: usize = 4096;
+
+fn check(args: &GatewayArgs) -> Result<(), Failure> {
+    let origin = Path::new("the command line");
+    shared::config::check_name(origin, "--prefix", &args.prefix).map_err(usage)?;
+    if args.rate > 10_000 {
+        return Err(usage(anyhow!(
+            "--rate must be 0 (every sample) to 10000 Hz, got {}",
+            args.rate
+        )));
+    }
+    if args.ros2_domain > 232 {
+        return Err(usage(anyhow!(
+            "--ros2-domain must be 0 to 232, got {}",
+            args.ros2_domain
+        )));
+    }
+    if let Some(p) = &args.zenoh {
+        if !p.is_file() {
+            return Err(usage(anyhow!(
+                "--zenoh {}: no such file (a Zenoh JSON5 configuration)",
+                p.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+pub fn gateway(args: GatewayArgs) -> Result<(), Failure> {
+    check(&args)?;
+    let config = zenoh_out::gateway_config(args.zenoh.as_deref()).map_err(usage)?;
+    crate::sim_cmd::install_handler()?;
+    let zenoh =
+        zenoh_out::ZenohOut::open(config, &args.prefix, args.rate, args.json).map_err(runtime)?;
+    let ros = match args.ros2 {
+        true => Some(ros_out::RosOut::open(&args.prefix, args.ros2_domain).map_err(runtime)?),
+        false => None,
+    };
+    let mut taps = Taps::new(&args.prefix, args.rate).map_err(runtime)?;
+    println!(
+        "gateway: republishing {}/… at {} on Zenoh hand/{}/… (listening on {}){}",
+        args.prefix,
+        rate_text(args.rate),
+        args.prefix,
+        zenoh.listen,
+        if ros.is_some() { " and ROS 2" } else { "" }
+    );
+    let (mut tx, rx) = rtrb::RingBuffer::<Item>::new(RING);
+    let stop = Arc::new(AtomicBool::new(false));
+    let publisher = {
+        let stop = stop.clone();
+        std::thread::Builder::new()
+            .name("gateway-out".into())
+            .spawn(move || publish(rx, zenoh, ros, &stop))
+            .context("starting the gateway's publishing thread")
+            .map_err(runtime)?
+    };
+    let mut last_counts = Instant::now();
+    let drained = loop {
+        if crate::sim_cmd::interrupted() || publisher.is_finished() {
+            break Ok(());
+        }
+        if let Err(e) = taps.poll(&mut |item| tx.push(item).is_ok()) {
+            break Err(e);
+        }
+        if last_counts.elapsed() >= Duration::from_secs(1) {
+            last_counts = Instant::now();
+            let _ = tx.push(Item::Counts(taps.counts));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let _ = tx.push(Item::Counts(taps.counts));
+    stop.store(true, Ordering::Release);
+    let out = publisher
+        .join()
+        .map_err(|_| runtime(anyhow!("the gateway's publishing thread panicked")))?;
+    let (zenoh_n, ros_n) = out.map_err(runtime)?;
+    drained.map_err(runtime)?;
+    summary(&taps.counts, zenoh_n, ros_n);
+    Ok(())
+}
+
+fn rate_text(rate: u32) -> String {
+    match rate {
+        0 => "every sample".into(),
+        r => format!("{r} Hz"),
+    }
+}
+
+fn summary(c: &Counts, zenoh: u64, ros: u64) {
+    println!(
+        "gateway: done: {} samples received ({} lost to a full buffer), {} kept by decimation ({} dropped: the network side stayed behind), {} Zenoh messages, {} ROS 2 messages",
+        c.received, c.lost, c.kept, c.dropped, zenoh, ros
+    );
+}
+
+/// The publishing thread: take items until told to stop and the ring is empty. Returns the
+/// messages put on Zenoh and on ROS 2.
+fn publish(
+    mut rx: rtrb::Consumer<Item>,
+    mut zenoh: zenoh_out::ZenohOut,
+    mut ros: Option<ros_out::RosOut>,
+    stop: &AtomicBool,
+) -> anyhow::Result<(u64, u64)> {
+    let mut dropped = 0;
+    loop {
+        let mut took = false;
+        while let Ok(item) = rx.pop() {
+            took = true;
+            match item {
+                Item::Finger { slot, name } => {
+                    zenoh.finger(slot, &name);
+                    if let Some(r) = ros.as_mut() {
+                        r.finger(slot, &name)?;
+                    }
+                }
+                Item::Row { slot, joints, row } => {
+                    zenoh.row(slot, joints, &row)?;
+                    if let Some(r) = ros.as_mut() {
+                        r.row(slot, joints, &row);
+                    }
+                }
+                Item::Alive { slot, mask } => zenoh.alive(slot, mask)?,
+                Item::Gone { slot } => {
+                    zenoh.gone(slot);
+                    if let Some(r) = ros.as_mut() {
+                        r.gone(slot);
+                    }
+                }
+                Item::Counts(c) => {
+                    dropped = c.dropped;
+                    let status = serde_json::json!({
+                        "counts": c,
+                        "zenoh_messages": zenoh.published,
+                        "zenoh_failed": zenoh.failed,
+                        "ros2_messages": ros.as_ref().map_or(0, |r| r.published),
+                    });
+                    zenoh.status(&status)?;
+                }
+            }
+        }
+        if let Some(r) = ros.as_mut() {
+            r.tick(dropped);
+        }
+        if !took {
+            if stop.load(Ordering::Acquire) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    Ok((zenoh.published, ros.as_ref().map_or(0, |r| r.published)))
+}

@@ -1,0 +1,334 @@
+//! The gateway's ROS 2 side (DDS through `ros2-client`, no ROS installation): per finger
+//! `sensor_msgs/JointState` on `/hand/<prefix>/<finger>/joint_states/desired` (the reference:
+//! z, ż) and `/hand/<prefix>/<finger>/joint_states/actual` (the state: q, q̇, and the torques of
+//! the newest command as effort), joints named `<finger>_j<k>`; and once a second
+//! `diagnostic_msgs/DiagnosticArray` on `/diagnostics` with each finger's latency stages.
+//! Names are the set's with every character ROS does not allow turned into `_`. Publishers
+//! only: nothing is subscribed.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Result};
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile,
+};
+use serde::{Deserialize, Serialize};
+use shared::model::MAX_JOINTS;
+
+use super::wire::Row;
+use crate::recorder::{CmdRow, RefRow, StateRow};
+
+/// `std_msgs/Header`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `sensor_msgs/JointState`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
+/// `diagnostic_msgs/KeyValue`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct KeyValue {
+    pub key: String,
+    pub value: String,
+}
+
+/// `diagnostic_msgs/DiagnosticStatus` (level 0 OK, 1 WARN).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    pub level: u8,
+    pub name: String,
+    pub message: String,
+    pub hardware_id: String,
+    pub values: Vec<KeyValue>,
+}
+
+/// `diagnostic_msgs/DiagnosticArray`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    pub header: Header,
+    pub status: Vec<DiagnosticStatus>,
+}
+
+/// A name token as ROS allows it: letters, digits and single underscores, not starting with
+/// a digit.
+pub fn ros_token(s: &str) -> String {
+    let mut out: String = s
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    while out.contains("__") {
+        out = out.replace("__", "_");
+    }
+    if !out.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_') {
+        out.insert(0, 'h');
+    }
+    out
+}
+
+/// The namespace of a finger's topics.
+pub fn finger_namespace(prefix: &str, finger: &str) -> String {
+    format!(
+        "/hand/{}/{}/joint_states",
+        ros_token(prefix),
+        ros_token(finger)
+    )
+}
+
+/// One finger's topics and what its diagnostics report.
+struct Finger {
+    name: String,
+    desired: Publisher<JointState>,
+    actual: Publisher<JointState>,
+    tau: [f64; MAX_JOINTS],
+    last_cmd: Option<CmdRow>,
+    last_state: Option<StateRow>,
+    last_ref: Option<RefRow>,
+    misses_reported: u64,
+}
+
+pub struct RosOut {
+    _context: Context,
+    node: Node,
+    prefix: String,
+    fingers: Vec<Option<Finger>>,
+    diagnostics: Publisher<DiagnosticArray>,
+    last_diagnostics: Instant,
+    /// Messages published, and publishes that failed.
+    pub published: u64,
+    pub failed: u64,
+}
+
+fn qos() -> QosProfile {
+    QosProfile::publisher_default()
+}
+
+impl RosOut {
+    pub fn open(prefix: &str, domain: u16) -> Result<Self> {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
+        let node_name = NodeName::new("/hand", &format!("gateway_{}", ros_token(prefix)))
+            .map_err(|e| anyhow!("ROS 2 node name: {e:?}"))?;
+        let mut node = context
+            .new_node(node_name, NodeOptions::new())
+            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+        let topic = node
+            .create_topic(
+                &Name::new("/", "diagnostics").map_err(|e| anyhow!("{e:?}"))?,
+                MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
+                &qos(),
+            )
+            .map_err(|e| anyhow!("cannot create /diagnostics: {e:?}"))?;
+        let diagnostics = node
+            .create_publisher(&topic, None)
+            .map_err(|e| anyhow!("cannot publish /diagnostics: {e:?}"))?;
+        Ok(RosOut {
+            _context: context,
+            node,
+            prefix: prefix.to_string(),
+            fingers: Vec::new(),
+            diagnostics,
+            last_diagnostics: Instant::now(),
+            published: 0,
+            failed: 0,
+        })
+    }
+
+    fn joint_publisher(&mut self, finger: &str, which: &str) -> Result<Publisher<JointState>> {
+        let ns = finger_namespace(&self.prefix, finger);
+        let name = Name::new(&ns, which).map_err(|e| anyhow!("ROS 2 name {ns}/{which}: {e:?}"))?;
+        let topic = self
+            .node
+            .create_topic(
+                &name,
+                MessageTypeName::new("sensor_msgs", "JointState"),
+                &qos(),
+            )
+            .map_err(|e| anyhow!("cannot create {ns}/{which}: {e:?}"))?;
+        self.node
+            .create_publisher(&topic, None)
+            .map_err(|e| anyhow!("cannot publish {ns}/{which}: {e:?}"))
+    }
+
+    pub fn finger(&mut self, slot: usize, name: &str) -> Result<()> {
+        let desired = self.joint_publisher(name, "desired")?;
+        let actual = self.joint_publisher(name, "actual")?;
+        if self.fingers.len() <= slot {
+            self.fingers.resize_with(slot + 1, || None);
+        }
+        self.fingers[slot] = Some(Finger {
+            name: name.to_string(),
+            desired,
+            actual,
+            tau: [0.0; MAX_JOINTS],
+            last_cmd: None,
+            last_state: None,
+            last_ref: None,
+            misses_reported: 0,
+        });
+        Ok(())
+    }
+
+    pub fn gone(&mut self, slot: usize) {
+        if let Some(f) = self.fingers.get_mut(slot) {
+            *f = None;
+        }
+    }
+
+    /// Publish what a row carries: the desired joints for a reference, the actual ones for a
+    /// state; a command's torques become the next actual message's effort.
+    pub fn row(&mut self, slot: usize, joints: usize, row: &Row) {
+        let Some(Some(f)) = self.fingers.get_mut(slot) else {
+            return;
+        };
+        let names = || (1..=joints).map(|k| format!("{}_j{k}", f.name)).collect();
+        let header = || Header {
+            stamp: Time::now(),
+            frame_id: String::new(),
+        };
+        let sent = match row {
+            Row::Ref(r) => {
+                f.last_ref = Some(*r);
+                let m = JointState {
+                    header: header(),
+                    name: names(),
+                    position: r.z[..joints].to_vec(),
+                    velocity: r.zd[..joints].to_vec(),
+                    effort: Vec::new(),
+                };
+                Some(f.desired.publish(m).is_ok())
+            }
+            Row::State(s) => {
+                f.last_state = Some(*s);
+                let m = JointState {
+                    header: header(),
+                    name: names(),
+                    position: s.s.q[..joints].to_vec(),
+                    velocity: s.s.qd[..joints].to_vec(),
+                    effort: f.tau[..joints].to_vec(),
+                };
+                Some(f.actual.publish(m).is_ok())
+            }
+            Row::Cmd(c) => {
+                f.tau = c.c.tau;
+                f.last_cmd = Some(*c);
+                None
+            }
+            Row::Servo(_) => None,
+        };
+        match sent {
+            Some(true) => self.published += 1,
+            Some(false) => self.failed += 1,
+            None => {}
+        }
+    }
+
+    /// Once a second: every finger's latency stages on `/diagnostics`.
+    pub fn tick(&mut self, dropped: u64) {
+        if self.last_diagnostics.elapsed() < Duration::from_secs(1) {
+            return;
+        }
+        self.last_diagnostics = Instant::now();
+        let prefix = self.prefix.clone();
+        let status: Vec<DiagnosticStatus> = self
+            .fingers
+            .iter_mut()
+            .flatten()
+            .map(|f| status_of(&prefix, f, dropped))
+            .collect();
+        if status.is_empty() {
+            return;
+        }
+        let m = DiagnosticArray {
+            header: Header {
+                stamp: Time::now(),
+                frame_id: String::new(),
+            },
+            status,
+        };
+        match self.diagnostics.publish(m) {
+            Ok(()) => self.published += 1,
+            Err(_) => self.failed += 1,
+        }
+    }
+}
+
+/// µs between two CLOCK_MONOTONIC stamps, as text ("n/a" when either is missing).
+fn us(from: u64, to: u64) -> String {
+    if from == 0 || to < from {
+        return "n/a".into();
+    }
+    format!("{:.1}", (to - from) as f64 / 1e3)
+}
+
+fn status_of(prefix: &str, f: &mut Finger, dropped: u64) -> DiagnosticStatus {
+    let kv = |key: &str, value: String| KeyValue {
+        key: key.into(),
+        value,
+    };
+    let mut values = Vec::new();
+    let mut misses = 0;
+    if let Some(c) = &f.last_cmd {
+        let m = &c.c;
+        values.push(kv(
+            "reference → controller (µs)",
+            us(m.origin_ns, m.received_ns),
+        ));
+        values.push(kv(
+            "controller step (µs)",
+            format!("{:.1}", m.solve_ns as f64 / 1e3),
+        ));
+        values.push(kv(
+            "controller total (µs)",
+            us(m.received_ns, c.stamp.published_ns),
+        ));
+        values.push(kv(
+            "controller deadline misses",
+            m.deadline_misses.to_string(),
+        ));
+        values.push(kv(
+            "references lost by the controller",
+            m.references_lost.to_string(),
+        ));
+        values.push(kv(
+            "states lost by the controller",
+            m.states_lost.to_string(),
+        ));
+        misses = m.deadline_misses;
+    }
+    if let Some(s) = &f.last_state {
+        let x = &s.s;
+        values.push(kv(
+            "plant (µs)",
+            us(x.command_received_ns, s.stamp.published_ns),
+        ));
+        values.push(kv("end to end (µs)", us(x.origin_ns, s.stamp.published_ns)));
+    }
+    if let Some(r) = &f.last_ref {
+        values.push(kv(
+            "reference-gen jitter (µs)",
+            us(r.scheduled_ns, r.stamp.published_ns),
+        ));
+    }
+    values.push(kv("samples dropped by the gateway", dropped.to_string()));
+    let late = misses > f.misses_reported;
+    f.misses_reported = misses;
+    DiagnosticStatus {
+        level: late as u8,
+        name: format!("hand/{prefix}/{}", f.name),
+        message: if late { "deadline misses" } else { "ok" }.into(),
+        hardware_id: f.name.clone(),
+        values,
+    }
+}

@@ -1,0 +1,521 @@
+//! What the gateway puts on Zenoh: one sample per message, in a fixed binary layout (the
+//! default) or as JSON. Both carry the columns of the stream's CSV file ([`crate::columns`]),
+//! in the same order and under the same names; `docs/gateway.md` documents the bytes.
+//!
+//! Binary: a 24-byte header, then every column as 8 bytes, little-endian.
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 0–3 | `b"hand"` |
+//! | 4–5 | layout version (u16, 1) |
+//! | 6 | stream: 0 reference, 1 state, 2 command, 3 servo |
+//! | 7 | joints (servo: channels) |
+//! | 8–11 | the gateway's decimation rate (u32, Hz; 0 = every sample) |
+//! | 12–15 | reserved (0) |
+//! | 16–23 | the gateway's count of samples it put on this key before this one (u64) |
+//!
+//! A column is a u64, an i64 (−1 for none), an f64, or a code (u64: a state's `source` 0
+//! simulated, 1 estimated, 2 measured; a frame's `output` 0 track, 1 hold, 2 safe).
+
+use serde_json::{Map, Value};
+use shared::ipc::Stream;
+use shared::model::MAX_JOINTS;
+use shared::msg::MAX_CHANNELS;
+
+use crate::columns::{self, Cols, Name};
+use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
+pub use crate::run_files::Record as Row;
+
+pub const MAGIC: [u8; 4] = *b"hand";
+pub const VERSION: u16 = 1;
+pub const HEADER: usize = 24;
+
+/// A message's header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Head {
+    pub stream: Stream,
+    /// Joints (servo: channels).
+    pub count: usize,
+    /// The gateway's decimation rate (Hz; 0 = every sample).
+    pub rate_hz: u32,
+    /// Samples the gateway put on this key before this one.
+    pub sent_before: u64,
+}
+
+/// Why a message is not a sample of the documented layout.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    #[error("{0} bytes: shorter than the {HEADER}-byte header")]
+    Short(usize),
+    #[error("does not start with b\"hand\" (a JSON message? `hand record --zenoh` and `hand monitor --zenoh` read the binary layout: run the gateway without --json)")]
+    Magic,
+    #[error("layout version {0}, this hand reads version {VERSION}")]
+    Version(u16),
+    #[error("stream code {0} is none of 0 (reference) to 3 (servo)")]
+    Stream(u8),
+    #[error("{0} joints or channels: out of range")]
+    Count(usize),
+    #[error("{got} bytes where the header announces {want}")]
+    Length { got: usize, want: usize },
+}
+
+fn stream_code(s: Stream) -> u8 {
+    match s {
+        Stream::Reference => 0,
+        Stream::State => 1,
+        Stream::Command => 2,
+        Stream::Servo => 3,
+    }
+}
+
+/// The stream a row belongs to.
+pub fn stream_of(row: &Row) -> Stream {
+    match row {
+        Row::Ref(_) => Stream::Reference,
+        Row::State(_) => Stream::State,
+        Row::Cmd(_) => Stream::Command,
+        Row::Servo(_) => Stream::Servo,
+    }
+}
+
+/// Walk the row's columns (`n` joints; a servo row knows its channels).
+fn walk(row: &mut Row, n: usize, c: &mut impl Cols) {
+    match row {
+        Row::Ref(r) => columns::reference(r, n, c),
+        Row::State(r) => columns::state(r, n, c),
+        Row::Cmd(r) => columns::command(r, n, c),
+        Row::Servo(r) => columns::servo(r, c),
+    }
+}
+
+/// The header's count: joints, or a frame's channels.
+fn count_of(row: &Row, joints: usize) -> usize {
+    match row {
+        Row::Servo(r) => (r.s.channels as usize).min(MAX_CHANNELS),
+        _ => joints,
+    }
+}
+
+/// Columns as 8 little-endian bytes each.
+struct Bytes<'a>(&'a mut Vec<u8>);
+
+impl Cols for Bytes<'_> {
+    fn u64(&mut self, _: Name, v: &mut u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u32(&mut self, _: Name, v: &mut u32) {
+        self.0.extend_from_slice(&u64::from(*v).to_le_bytes());
+    }
+    fn seq_or_none(&mut self, _: Name, v: &mut u64) {
+        let s: i64 = if *v == u64::MAX { -1 } else { *v as i64 };
+        self.0.extend_from_slice(&s.to_le_bytes());
+    }
+    fn f64(&mut self, _: Name, v: &mut f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn code(&mut self, _: Name, v: &mut u32, _: fn(u32) -> &'static str) {
+        self.0.extend_from_slice(&u64::from(*v).to_le_bytes());
+    }
+    fn wire(&self) -> bool {
+        true
+    }
+}
+
+/// The binary message of `row` into `out` (cleared first).
+pub fn encode(row: &Row, joints: usize, rate_hz: u32, sent_before: u64, out: &mut Vec<u8>) {
+    let count = count_of(row, joints);
+    out.clear();
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.push(stream_code(stream_of(row)));
+    out.push(count as u8);
+    out.extend_from_slice(&rate_hz.to_le_bytes());
+    out.extend_from_slice(&0u32.to_le_bytes());
+    out.extend_from_slice(&sent_before.to_le_bytes());
+    let mut r = *row;
+    walk(&mut r, joints, &mut Bytes(out));
+}
+
+/// Columns as a JSON object keyed by the CSV names.
+struct Json(Map<String, Value>);
+
+impl Cols for Json {
+    fn u64(&mut self, name: Name, v: &mut u64) {
+        self.0.insert(name.to_string(), Value::from(*v));
+    }
+    fn u32(&mut self, name: Name, v: &mut u32) {
+        self.0.insert(name.to_string(), Value::from(*v));
+    }
+    fn seq_or_none(&mut self, name: Name, v: &mut u64) {
+        let s: i64 = if *v == u64::MAX { -1 } else { *v as i64 };
+        self.0.insert(name.to_string(), Value::from(s));
+    }
+    fn f64(&mut self, name: Name, v: &mut f64) {
+        // Non-finite floats have no JSON number: null.
+        self.0.insert(name.to_string(), Value::from(*v));
+    }
+    fn code(&mut self, name: Name, v: &mut u32, text: fn(u32) -> &'static str) {
+        self.0.insert(name.to_string(), Value::from(text(*v)));
+    }
+    fn wire(&self) -> bool {
+        true
+    }
+}
+
+/// The JSON message of `row`: its columns, with the header's fields beside them.
+pub fn encode_json(row: &Row, joints: usize, rate_hz: u32, sent_before: u64) -> Vec<u8> {
+    let mut j = Json(Map::new());
+    j.0.insert("stream".into(), Value::from(stream_of(row).name()));
+    j.0.insert("rate_hz".into(), Value::from(rate_hz));
+    j.0.insert("sent_before".into(), Value::from(sent_before));
+    let mut r = *row;
+    walk(&mut r, joints, &mut j);
+    serde_json::to_vec(&Value::Object(j.0)).unwrap_or_default()
+}
+
+/// Columns read back from 8-byte fields.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    fn next(&mut self) -> [u8; 8] {
+        let mut b = [0u8; 8];
+        if let Some(s) = self.bytes.get(self.at..self.at + 8) {
+            b.copy_from_slice(s);
+        }
+        self.at += 8;
+        b
+    }
+}
+
+impl Cols for Reader<'_> {
+    fn u64(&mut self, _: Name, v: &mut u64) {
+        *v = u64::from_le_bytes(self.next());
+    }
+    fn u32(&mut self, _: Name, v: &mut u32) {
+        *v = u64::from_le_bytes(self.next()) as u32;
+    }
+    fn seq_or_none(&mut self, _: Name, v: &mut u64) {
+        let s = i64::from_le_bytes(self.next());
+        *v = if s < 0 { u64::MAX } else { s as u64 };
+    }
+    fn f64(&mut self, _: Name, v: &mut f64) {
+        *v = f64::from_le_bytes(self.next());
+    }
+    fn code(&mut self, _: Name, v: &mut u32, _: fn(u32) -> &'static str) {
+        *v = u64::from_le_bytes(self.next()) as u32;
+    }
+    fn wire(&self) -> bool {
+        true
+    }
+}
+
+/// An empty row of `stream` with room for `count` joints or channels.
+fn blank_row(stream: Stream, count: usize) -> Row {
+    let (stamp, received_ns) = (Default::default(), 0);
+    match stream {
+        Stream::Reference => Row::Ref(RefRow {
+            stamp,
+            received_ns,
+            k: 0,
+            t: 0.0,
+            scheduled_ns: 0,
+            deadline_misses: 0,
+            z: [0.0; MAX_JOINTS],
+            zd: [0.0; MAX_JOINTS],
+            zdd: [0.0; MAX_JOINTS],
+        }),
+        Stream::State => Row::State(StateRow {
+            stamp,
+            received_ns,
+            s: shared::msg::blank(),
+        }),
+        Stream::Command => Row::Cmd(CmdRow {
+            stamp,
+            received_ns,
+            c: shared::msg::blank(),
+        }),
+        Stream::Servo => {
+            let mut s: shared::msg::ServoSample = shared::msg::blank();
+            s.channels = count as u32;
+            Row::Servo(ServoRow {
+                stamp,
+                received_ns,
+                s,
+            })
+        }
+    }
+}
+
+/// Decode a binary message: its header and row (the row's joint counts are set from the
+/// header).
+pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
+    if bytes.len() < HEADER {
+        return Err(WireError::Short(bytes.len()));
+    }
+    if bytes[0..4] != MAGIC {
+        return Err(WireError::Magic);
+    }
+    let le = |a: usize, b: usize| {
+        let mut v = [0u8; 8];
+        v[..b - a].copy_from_slice(&bytes[a..b]);
+        u64::from_le_bytes(v)
+    };
+    let version = le(4, 6) as u16;
+    if version != VERSION {
+        return Err(WireError::Version(version));
+    }
+    let stream = match bytes[6] {
+        0 => Stream::Reference,
+        1 => Stream::State,
+        2 => Stream::Command,
+        3 => Stream::Servo,
+        other => return Err(WireError::Stream(other)),
+    };
+    let count = bytes[7] as usize;
+    let max = if stream == Stream::Servo {
+        MAX_CHANNELS
+    } else {
+        MAX_JOINTS
+    };
+    if count > max || (count == 0 && stream != Stream::Servo) {
+        return Err(WireError::Count(count));
+    }
+    let head = Head {
+        stream,
+        count,
+        rate_hz: le(8, 12) as u32,
+        sent_before: le(16, 24),
+    };
+    let mut row = blank_row(stream, count);
+    let want = HEADER + 8 * columns_of(&mut row, count);
+    if bytes.len() != want {
+        return Err(WireError::Length {
+            got: bytes.len(),
+            want,
+        });
+    }
+    walk(&mut row, count, &mut Reader { bytes, at: HEADER });
+    set_joints(&mut row, count);
+    Ok((head, row))
+}
+
+/// How many columns a row has on the wire.
+fn columns_of(row: &mut Row, count: usize) -> usize {
+    let mut b = Vec::new();
+    let mut r = *row;
+    walk(&mut r, count, &mut Bytes(&mut b));
+    b.len() / 8
+}
+
+fn set_joints(row: &mut Row, n: usize) {
+    match row {
+        Row::State(r) => r.s.joints = n as u32,
+        Row::Cmd(r) => r.c.joints = n as u32,
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stream_csv;
+    use shared::msg::{CommandFlags, OutputState, Source, Stamp};
+
+    fn state_row() -> StateRow {
+        let mut s: shared::msg::StateSample = shared::msg::blank();
+        s.k = 7;
+        s.t = 0.007;
+        s.joints = 2;
+        s.source = Source::MEASURED;
+        s.q[..2].copy_from_slice(&[0.25, -0.5]);
+        s.qd[..2].copy_from_slice(&[1.5, 2.0]);
+        s.command_seq = u64::MAX;
+        s.origin_ns = 11;
+        s.commands_lost = 3;
+        s.command_received_ns = 12;
+        s.commands_rejected = 4;
+        StateRow {
+            stamp: Stamp {
+                seq: 9,
+                published_ns: 13,
+            },
+            received_ns: 14,
+            s,
+        }
+    }
+
+    /// The documented bytes, built by hand: header, then each column as 8 bytes.
+    #[test]
+    fn a_state_is_the_documented_bytes() {
+        let mut out = Vec::new();
+        encode(&Row::State(state_row()), 2, 100, 41, &mut out);
+        let mut want = b"hand".to_vec();
+        want.extend_from_slice(&1u16.to_le_bytes());
+        want.extend_from_slice(&[1, 2]);
+        want.extend_from_slice(&100u32.to_le_bytes());
+        want.extend_from_slice(&0u32.to_le_bytes());
+        want.extend_from_slice(&41u64.to_le_bytes());
+        for v in [9u64, 13, 14, 7] {
+            want.extend_from_slice(&v.to_le_bytes());
+        }
+        want.extend_from_slice(&0.007f64.to_le_bytes());
+        want.extend_from_slice(&2u64.to_le_bytes()); // source: measured
+        want.extend_from_slice(&(-1i64).to_le_bytes()); // command_seq: none
+        for v in [11u64, 3, 12] {
+            want.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in [0.25f64, -0.5, 1.5, 2.0] {
+            want.extend_from_slice(&v.to_le_bytes());
+        }
+        want.extend_from_slice(&4u64.to_le_bytes()); // commands_rejected (wire only)
+        assert_eq!(out, want);
+        let (head, row) = decode(&out).unwrap();
+        assert_eq!(
+            head,
+            Head {
+                stream: Stream::State,
+                count: 2,
+                rate_hz: 100,
+                sent_before: 41
+            }
+        );
+        let Row::State(back) = row else {
+            panic!("not a state")
+        };
+        let want = state_row();
+        assert_eq!(
+            stream_csv::state_line(&back, 2),
+            stream_csv::state_line(&want, 2)
+        );
+        assert_eq!(back.s.commands_rejected, 4);
+        assert_eq!(back.s.joints, 2);
+    }
+
+    fn rows() -> Vec<Row> {
+        let mut c: shared::msg::CommandSample = shared::msg::blank();
+        c.k = 5;
+        c.t = 0.005;
+        c.joints = 3;
+        c.flags = CommandFlags::AHEAD | CommandFlags::LATE;
+        c.tau[..3].copy_from_slice(&[0.1, -0.2, 0.3]);
+        c.abscissa = -3.5;
+        c.references_rejected = 6;
+        let mut f: shared::msg::ServoSample = shared::msg::blank();
+        f.frame = 8;
+        f.channels = 2;
+        f.channel[..2].copy_from_slice(&[0, 5]);
+        f.pulse_us[..2].copy_from_slice(&[1500.0, 1733.25]);
+        f.output = OutputState::HOLD;
+        let stamp = Stamp {
+            seq: 2,
+            published_ns: 99,
+        };
+        vec![
+            Row::Ref(RefRow {
+                stamp,
+                received_ns: 100,
+                k: 5,
+                t: 0.005,
+                scheduled_ns: 98,
+                deadline_misses: 1,
+                z: [0.1, 0.2, 0.3, 0.0],
+                zd: [1.0, 2.0, 3.0, 0.0],
+                zdd: [-1.0, -2.0, -3.0, 0.0],
+            }),
+            Row::Cmd(CmdRow {
+                stamp,
+                received_ns: 100,
+                c,
+            }),
+            Row::Servo(ServoRow {
+                stamp,
+                received_ns: 100,
+                s: f,
+            }),
+        ]
+    }
+
+    /// CSV line of a row (the columns every encoding shares).
+    fn csv_of(row: &Row, n: usize) -> Vec<String> {
+        let rec = match row {
+            Row::Ref(r) => stream_csv::reference_line(r, n),
+            Row::State(r) => stream_csv::state_line(r, n),
+            Row::Cmd(r) => stream_csv::command_line(r, n),
+            Row::Servo(r) => stream_csv::servo_line(r),
+        };
+        rec.iter().map(str::to_string).collect()
+    }
+
+    #[test]
+    fn every_stream_decodes_to_the_row_it_encoded() {
+        let mut out = Vec::new();
+        for row in rows() {
+            encode(&row, 3, 0, 0, &mut out);
+            let (head, back) = decode(&out).unwrap();
+            assert_eq!(head.stream, stream_of(&row));
+            assert_eq!(csv_of(&back, 3), csv_of(&row, 3));
+        }
+        let Row::Cmd(c) = decode(&{
+            encode(&rows()[1], 3, 0, 0, &mut out);
+            out.clone()
+        })
+        .unwrap()
+        .1
+        else {
+            panic!("not a command")
+        };
+        assert_eq!(c.c.references_rejected, 6);
+        assert_eq!(c.c.flags, CommandFlags::AHEAD | CommandFlags::LATE);
+    }
+
+    #[test]
+    fn json_carries_the_csv_columns_by_name() {
+        for row in rows().into_iter().chain([Row::State(state_row())]) {
+            let n = if matches!(row, Row::State(_)) { 2 } else { 3 };
+            let v: serde_json::Value =
+                serde_json::from_slice(&encode_json(&row, n, 100, 7)).unwrap();
+            let header = match &row {
+                Row::Ref(_) => stream_csv::reference_header(n),
+                Row::State(_) => stream_csv::state_header(n),
+                Row::Cmd(_) => stream_csv::command_header(n),
+                Row::Servo(r) => stream_csv::servo_header(r.s.used_channels()),
+            };
+            let line = csv_of(&row, n);
+            for (name, cell) in header.iter().zip(&line) {
+                let got = &v[name];
+                let text = got.as_str().map(str::to_string).unwrap_or(got.to_string());
+                let same = text == *cell || text.parse::<f64>().ok() == cell.parse::<f64>().ok();
+                assert!(same, "{name}: JSON {text}, CSV {cell}");
+            }
+            assert_eq!(v["rate_hz"], 100);
+            assert_eq!(v["sent_before"], 7);
+            assert_eq!(v["stream"], stream_of(&row).name());
+        }
+    }
+
+    #[test]
+    fn a_message_that_is_not_the_layout_is_refused() {
+        let mut out = Vec::new();
+        encode(&Row::State(state_row()), 2, 100, 0, &mut out);
+        assert_eq!(decode(&out[..10]).unwrap_err(), WireError::Short(10));
+        assert_eq!(
+            decode(b"{\"k\": 1, \"t\": 0.5, \"xxxxxxxxxx\": 0}").unwrap_err(),
+            WireError::Magic
+        );
+        let mut v = out.clone();
+        v[4] = 9;
+        assert_eq!(decode(&v).unwrap_err(), WireError::Version(9));
+        let mut v = out.clone();
+        v[6] = 7;
+        assert_eq!(decode(&v).unwrap_err(), WireError::Stream(7));
+        let mut v = out.clone();
+        v[7] = 9;
+        assert_eq!(decode(&v).unwrap_err(), WireError::Count(9));
+        let mut v = out.clone();
+        v.pop();
+        assert!(matches!(decode(&v).unwrap_err(), WireError::Length { .. }));
+    }
+}

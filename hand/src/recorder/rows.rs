@@ -1,0 +1,132 @@
+//! The recorder's rows (a sample as recorded), its per-stream counts and its latency stages.
+
+use crate::latency::Stage;
+use serde::Serialize;
+use shared::model::MAX_JOINTS;
+use shared::msg::{CommandSample, ServoSample, Stamp, StateSample};
+
+/// A reference sample as recorded (the preview window is the configured reference sampled
+/// ahead and is not written out).
+#[derive(Debug, Clone, Copy)]
+pub struct RefRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub k: u64,
+    pub t: f64,
+    pub scheduled_ns: u64,
+    pub deadline_misses: u64,
+    pub z: [f64; MAX_JOINTS],
+    pub zd: [f64; MAX_JOINTS],
+    pub zdd: [f64; MAX_JOINTS],
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct StateRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub s: StateSample,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct ServoRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub s: ServoSample,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct CmdRow {
+    pub stamp: Stamp,
+    pub received_ns: u64,
+    pub c: CommandSample,
+}
+
+/// Per-stream counts for the summary.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct StreamStats {
+    pub stream: String,
+    /// Samples the publisher sent (its last sequence number + 1).
+    pub sent: u64,
+    /// Samples the recorder received, and sequence gaps it saw.
+    pub received: u64,
+    pub lost: u64,
+    /// Samples the chain's consumer of this stream missed (sequence gaps).
+    pub lost_by_consumer: u64,
+    /// Samples the chain's consumer rejected (non-finite, out of range, stale, repeated or
+    /// out of order).
+    pub rejected_by_consumer: u64,
+    /// Deadline misses of the producer (realtime mode).
+    pub deadline_misses: u64,
+}
+
+/// Indices of the latency stages.
+pub mod stage {
+    pub const REF_TO_CONTROLLER: usize = 0;
+    pub const CONTROLLER_STEP: usize = 1;
+    pub const CONTROLLER_TOTAL: usize = 2;
+    pub const COMMAND_TO_PLANT: usize = 3;
+    pub const PLANT: usize = 4;
+    pub const END_TO_END: usize = 5;
+    pub const JITTER: usize = 6;
+    pub const SERIAL_WRITE: usize = 7;
+}
+
+pub(super) fn stages() -> Vec<Stage> {
+    vec![
+        Stage::new(
+            "reference → controller",
+            "reference published until the controller received it",
+        ),
+        Stage::new(
+            "controller step",
+            "the SDRE step alone (model, Riccati, Lyapunov, exponentials, g)",
+        ),
+        Stage::new(
+            "controller total",
+            "reference received until the command was published",
+        ),
+        Stage::new(
+            "command → plant",
+            "command published until the plant (or bridge) received it",
+        ),
+        Stage::new(
+            "plant",
+            "command received until the plant published the next state",
+        ),
+        Stage::new(
+            "end to end",
+            "reference published until the state answering it was published",
+        ),
+        Stage::new(
+            "reference-gen jitter",
+            "reference published after its absolute deadline (realtime)",
+        ),
+        Stage::new(
+            "bridge serial write",
+            "one servo frame written and flushed to the serial port (servo bridge)",
+        ),
+    ]
+}
+
+/// Frames of each output state, and frames that never reached the board.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OutputCounts {
+    pub track: u64,
+    pub hold: u64,
+    pub safe: u64,
+    pub frames: u64,
+    pub not_written: u64,
+}
+
+impl OutputCounts {
+    pub(super) fn add(&mut self, s: &ServoSample) {
+        use shared::msg::OutputState;
+        match s.output {
+            OutputState::TRACK => self.track += 1,
+            OutputState::HOLD => self.hold += 1,
+            _ => self.safe += 1,
+        }
+        self.frames += 1;
+        self.not_written += (s.write_done_ns == 0) as u64;
+    }
+}
