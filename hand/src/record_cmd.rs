@@ -30,6 +30,10 @@ pub struct RecordArgs {
     /// How long to wait for the set to publish a state (s), 0 to 3600.
     #[arg(long, default_value_t = 30.0)]
     pub wait: f64,
+    /// Record from another machine through its `hand gateway`: a Zenoh endpoint
+    /// (tcp/HOST:7447, tls/HOST:7447) or a Zenoh JSON5 configuration file.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh: Option<String>,
 }
 
 /// The joints of the set on `bus`, from its first state (waiting up to `wait`).
@@ -61,7 +65,8 @@ fn first_state(bus: &Bus, wait: f64) -> Result<usize, Failure> {
     }
 }
 
-pub fn record(args: RecordArgs) -> Result<(), Failure> {
+/// Check the names and the wait of `hand record`.
+pub fn check(args: &RecordArgs) -> Result<(), Failure> {
     let origin = Path::new("the command line");
     shared::config::check_name(origin, "--prefix", &args.prefix).map_err(usage)?;
     shared::config::check_name(origin, "--finger", &args.finger).map_err(usage)?;
@@ -70,6 +75,14 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
             "--wait must be 0 to 3600 s, got {}",
             args.wait
         )));
+    }
+    Ok(())
+}
+
+pub fn record(args: RecordArgs) -> Result<(), Failure> {
+    check(&args)?;
+    if args.zenoh.is_some() {
+        return crate::record_remote::record(args);
     }
     let bus = Bus {
         prefix: args.prefix.clone(),
@@ -107,9 +120,14 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     };
     let wall = started.elapsed().as_secs_f64();
     let report = Report::recorded(meta, &label, "recorded", wall, &recorder, &recorded);
-    write_summary(&out, &report)?;
+    conclude(&out, &report, stopped)
+}
+
+/// Write the summary, print it, draw the figures; exit 130 when Ctrl-C ended the recording.
+pub fn conclude(out: &Path, report: &Report, stopped: bool) -> Result<(), Failure> {
+    write_summary(out, report)?;
     report.print();
-    if let Ok(paths) = crate::plot::plot_run(&out) {
+    if let Ok(paths) = crate::plot::plot_run(out) {
         for p in paths {
             println!("figure {}", p.display());
         }

@@ -155,6 +155,9 @@ pub struct Joiner {
     pub missing: usize,
     /// Parts of periods already written or given up (out of order or repeated).
     pub late: usize,
+    /// The samples are a decimated selection (a recording over Zenoh): periods with no part
+    /// at all were never meant to come and are not missing.
+    pub sparse: bool,
 }
 
 impl Joiner {
@@ -187,8 +190,10 @@ impl Joiner {
                 break;
             }
             entry.remove();
-            // Periods between with no part at all are missing too.
-            self.missing += (k - self.next) as usize;
+            // Periods between with no part at all are missing too (unless decimated).
+            if !self.sparse {
+                self.missing += (k - self.next) as usize;
+            }
             self.next = k + 1;
             match row {
                 Some(row) => out(&row)?,

@@ -126,6 +126,20 @@ pub struct Report {
     pub memory: Vec<crate::memory::ProcessMemory>,
     /// Every restart of a failed process (`[supervise] restart = "on-failure"`).
     pub restarts: Vec<crate::restart::RestartRecord>,
+    /// A recording over Zenoh (`hand record --zenoh`): where from and at what decimation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub remote: Option<RemoteInfo>,
+}
+
+/// Where a recording over Zenoh came from.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RemoteInfo {
+    /// The `--zenoh` endpoint or configuration file.
+    pub zenoh: String,
+    /// The gateway's decimation rate (Hz per stream, in the set's time; 0 = every sample).
+    pub decimation_hz: u32,
+    /// Messages that were not samples of the gateway's binary layout.
+    pub undecodable: u64,
 }
 
 /// How long the servo outputs tracked, held and were safe, from the frames the bridge wrote
@@ -183,6 +197,7 @@ impl Report {
             servo_outputs: None,
             memory: Vec::new(),
             restarts: Vec::new(),
+            remote: None,
         }
     }
 
@@ -409,6 +424,7 @@ fn in_process(cfg: &Config, out: &Path) -> Result<(), Failure> {
         servo_outputs: None,
         memory: Vec::new(),
         restarts: Vec::new(),
+        remote: None,
     };
     report.print();
     write_summary(out, &report)?;

@@ -104,10 +104,10 @@ impl Taps {
         self.slots.iter().flatten().count()
     }
 
-    /// Look for fingers that have appeared (every 250 ms while none is subscribed, every
+    /// Look for fingers that have appeared (every 50 ms while none is subscribed, every
     /// second otherwise), and subscribe to them.
     fn discover(&mut self, out: &mut impl FnMut(Item) -> bool) {
-        let every = if self.fingers() == 0 { 250 } else { 1000 };
+        let every = if self.fingers() == 0 { 50 } else { 1000 };
         if self
             .last_listed
             .is_some_and(|t| t.elapsed() < Duration::from_millis(every))

@@ -4,6 +4,7 @@
 //! Esc or Ctrl-C with the terminal restored.
 
 pub mod draw;
+pub mod remote;
 pub mod state;
 
 use std::io::Stdout;
@@ -34,6 +35,10 @@ pub struct MonitorArgs {
     /// Control period of the set, for decimating the charts (s).
     #[arg(long, default_value_t = 0.001)]
     pub period: f64,
+    /// Watch a set on another machine through its `hand gateway`: a Zenoh endpoint
+    /// (tcp/HOST:7447, tls/HOST:7447) or a Zenoh JSON5 configuration file.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh: Option<String>,
 }
 
 /// The passive subscriptions, present while the set runs.
@@ -104,13 +109,19 @@ pub fn fingers_of(prefix: &str) -> Vec<String> {
         .filter_map(|s| s.strip_prefix(&head)?.strip_suffix("/state"))
         .map(str::to_string)
         .collect();
+    rank_fingers(&mut out);
+    out
+}
+
+/// Sort finger names: the five-finger hand's in anatomical order, then any others by name;
+/// each once.
+pub fn rank_fingers(fingers: &mut Vec<String>) {
     let rank = |f: &String| {
         let at = shared::model::HAND_PRESET.iter().position(|p| p == f);
         (at.unwrap_or(usize::MAX), f.clone())
     };
-    out.sort_by_key(rank);
-    out.dedup();
-    out
+    fingers.sort_by_key(rank);
+    fingers.dedup();
 }
 
 /// The finger after (or before) `now` among `fingers`.
@@ -149,48 +160,101 @@ fn header_of(prefix: &str, finger: &str, fingers: &[String]) -> String {
     )
 }
 
-/// Take what the watched finger's streams published; which processes are alive. The set has
-/// stopped once no stream has had a publisher for a second: then its services are let go.
-fn poll_attached(
-    attached: &mut Option<Attached>,
-    st: &mut MonitorState,
-    node: &iceoryx2::prelude::Node<Svc>,
-    bus: &Bus,
-    last_attach_try: &mut Instant,
-) -> Result<Liveness> {
-    let Some(a) = attached.as_mut() else {
-        return Ok(Liveness::default());
-    };
-    a.refs.drain(|h, r| st.on_reference(h, r))?;
-    a.cmds.drain(|h, c| st.on_command(h, c))?;
-    a.states.drain(|h, x| st.on_state(h, x))?;
-    if a.servo.is_none() && last_attach_try.elapsed() >= Duration::from_millis(250) {
-        // The bridge creates its frame service after the state service.
-        *last_attach_try = Instant::now();
-        a.servo = Inlet::open_existing(node, bus, Stream::Servo, 16).ok();
+/// Where the monitor's samples come from: the set's shared memory, or Zenoh.
+pub trait Source {
+    /// Take what the watched finger's streams published (a fresh `st` when the set was just
+    /// attached); which processes are alive.
+    fn poll(&mut self, st: &mut MonitorState) -> Result<Liveness>;
+    /// The fingers of the set.
+    fn fingers(&mut self) -> Vec<String>;
+    /// Whether the set is there.
+    fn attached(&self) -> bool;
+    /// Watch `finger` from now on.
+    fn watch(&mut self, finger: &str);
+    /// The set's prefix.
+    fn prefix(&self) -> &str;
+    /// How the set is reached, for the status line ("" in shared memory).
+    fn via(&self) -> String {
+        String::new()
     }
-    if let Some(sv) = a.servo.as_mut() {
-        sv.drain(|h, f| st.on_servo(h, f))?;
-    }
-    st.lost_by_monitor = a.refs.lost + a.states.lost + a.cmds.lost;
-    let live = Liveness {
-        reference_gen: a.refs.publishers() > 0,
-        controller: a.cmds.publishers() > 0,
-        plant: a.states.publishers() > 0,
-    };
-    if !(live.reference_gen || live.controller || live.plant) {
-        let since = *a.quiet_since.get_or_insert_with(Instant::now);
-        if since.elapsed() > Duration::from_secs(1) {
-            *attached = None;
+}
+
+/// The set in this box's shared memory.
+struct Local {
+    node: iceoryx2::prelude::Node<Svc>,
+    bus: Bus,
+    period: f64,
+    attached: Option<Attached>,
+    last_attach_try: Instant,
+}
+
+impl Source for Local {
+    /// The set has stopped once no stream has had a publisher for a second: then its services
+    /// are let go.
+    fn poll(&mut self, st: &mut MonitorState) -> Result<Liveness> {
+        if self.attached.is_none() && self.last_attach_try.elapsed() >= Duration::from_millis(250) {
+            self.last_attach_try = Instant::now();
+            self.attached = attach(&self.node, &self.bus);
+            if self.attached.is_some() {
+                *st = MonitorState::new(self.period);
+            }
         }
-    } else {
-        a.quiet_since = None;
+        let Some(a) = self.attached.as_mut() else {
+            return Ok(Liveness::default());
+        };
+        a.refs.drain(|h, r| st.on_reference(h, r))?;
+        a.cmds.drain(|h, c| st.on_command(h, c))?;
+        a.states.drain(|h, x| st.on_state(h, x))?;
+        if a.servo.is_none() && self.last_attach_try.elapsed() >= Duration::from_millis(250) {
+            // The bridge creates its frame service after the state service.
+            self.last_attach_try = Instant::now();
+            a.servo = Inlet::open_existing(&self.node, &self.bus, Stream::Servo, 16).ok();
+        }
+        if let Some(sv) = a.servo.as_mut() {
+            sv.drain(|h, f| st.on_servo(h, f))?;
+        }
+        st.lost_by_monitor = a.refs.lost + a.states.lost + a.cmds.lost;
+        let live = Liveness {
+            reference_gen: a.refs.publishers() > 0,
+            controller: a.cmds.publishers() > 0,
+            plant: a.states.publishers() > 0,
+        };
+        if !(live.reference_gen || live.controller || live.plant) {
+            let since = *a.quiet_since.get_or_insert_with(Instant::now);
+            if since.elapsed() > Duration::from_secs(1) {
+                self.attached = None;
+            }
+        } else {
+            a.quiet_since = None;
+        }
+        Ok(live)
     }
-    Ok(live)
+
+    fn fingers(&mut self) -> Vec<String> {
+        fingers_of(&self.bus.prefix)
+    }
+
+    fn attached(&self) -> bool {
+        self.attached.is_some()
+    }
+
+    fn watch(&mut self, finger: &str) {
+        self.bus.finger = finger.to_string();
+        self.attached = None;
+        self.last_attach_try = Instant::now() - Duration::from_secs(1);
+    }
+
+    fn prefix(&self) -> &str {
+        &self.bus.prefix
+    }
 }
 
 pub fn run(args: &MonitorArgs) -> Result<()> {
-    let mut bus = Bus {
+    if let Some(endpoint) = &args.zenoh {
+        let mut source = remote::Zenoh::open(endpoint, &args.prefix, &args.finger)?;
+        return panel(&mut source, &args.finger, remote::PERIOD_HINT);
+    }
+    let bus = Bus {
         prefix: args.prefix.clone(),
         finger: args.finger.clone(),
         lossless: false,
@@ -198,35 +262,39 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
         shape: None,
     };
     let (node, _) = ipc::named_node(&format!("{}/hand-monitor", bus.prefix))?;
+    let mut source = Local {
+        node,
+        bus,
+        period: args.period,
+        attached: None,
+        last_attach_try: Instant::now() - Duration::from_secs(1),
+    };
+    panel(&mut source, &args.finger, args.period)
+}
+
+/// The front panel over `source` until `q`, Esc or Ctrl-C: drain often (a lockstep set must
+/// never wait for the monitor), draw at 20 Hz.
+fn panel(source: &mut impl Source, finger: &str, period: f64) -> Result<()> {
     enable_raw_mode().context("the monitor needs a terminal")?;
     let mut stdout = std::io::stdout();
     crossterm::execute!(stdout, EnterAlternateScreen)?;
     let mut term = TerminalGuard(Terminal::new(CrosstermBackend::new(stdout))?);
+    let mut finger = finger.to_string();
     let mut fingers: Vec<String> = Vec::new();
     let mut last_listed = Instant::now() - Duration::from_secs(2);
-    let mut st = MonitorState::new(args.period);
-    let mut attached: Option<Attached> = None;
+    let mut st = MonitorState::new(period);
     let mut last_draw = Instant::now() - Duration::from_secs(1);
-    let mut last_attach_try = Instant::now() - Duration::from_secs(1);
     loop {
-        // Drain often (a lockstep set must never wait for the monitor), draw at 20 Hz.
-        if attached.is_none() && last_attach_try.elapsed() >= Duration::from_millis(250) {
-            last_attach_try = Instant::now();
-            attached = attach(&node, &bus);
-            if attached.is_some() {
-                st = MonitorState::new(args.period);
-            }
-        }
-        let live = poll_attached(&mut attached, &mut st, &node, &bus, &mut last_attach_try)?;
+        let live = source.poll(&mut st)?;
         if last_listed.elapsed() >= Duration::from_secs(1) {
             last_listed = Instant::now();
-            fingers = fingers_of(&bus.prefix);
+            fingers = source.fingers();
         }
         if last_draw.elapsed() >= Duration::from_millis(50) {
             last_draw = Instant::now();
             st.compact();
-            let header = header_of(&bus.prefix, &bus.finger, &fingers);
-            let status = if attached.is_some() {
+            let header = header_of(source.prefix(), &finger, &fingers) + &source.via();
+            let status = if source.attached() {
                 header.clone()
             } else {
                 format!("{header} (waiting for the process set)")
@@ -237,12 +305,11 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
             Key::Quit => break,
             Key::Nothing => {}
             k => {
-                if let Some(next) = step(&fingers, &bus.finger, k) {
+                if let Some(next) = step(&fingers, &finger, k) {
                     // Watch another finger: its own services, a fresh picture.
-                    bus.finger = next;
-                    attached = None;
-                    st = MonitorState::new(args.period);
-                    last_attach_try = Instant::now() - Duration::from_secs(1);
+                    source.watch(&next);
+                    finger = next;
+                    st = MonitorState::new(period);
                     last_draw = Instant::now() - Duration::from_secs(1);
                 }
             }

@@ -135,7 +135,7 @@ impl Recorder {
                 false => None,
             },
         };
-        Self::assemble(Some(node), Some(inlets), dir, joints, servo)
+        Self::assemble(Some(node), Some(inlets), dir, joints, servo, false)
     }
 
     /// Attach passively to the streams of a running set (`hand record`): open the services
@@ -144,13 +144,14 @@ impl Recorder {
         let (node, _) = ipc::named_node(&format!("{}/hand-record", bus.prefix))?;
         let inlets = Inlets::attach(&node, bus, RECORD_BUFFER)?;
         let servo = inlets.servo.is_some();
-        Self::assemble(Some(node), Some(inlets), dir, joints, servo)
+        Self::assemble(Some(node), Some(inlets), dir, joints, servo, false)
     }
 
     /// A recorder of rows that come from elsewhere (`hand record --zenoh`), fed through
-    /// [`Recorder::take_remote`]; `servo.csv` is written when frames come.
+    /// [`Recorder::take_remote`]; `servo.csv` is written when frames come. The rows are a
+    /// decimated selection: periods with no sample at all are not counted missing.
     pub fn remote(bus: &Bus, dir: &Path, joints: usize) -> Result<Self> {
-        let mut r = Self::assemble(None, None, dir, joints, true)?;
+        let mut r = Self::assemble(None, None, dir, joints, true, true)?;
         let mut remote = Remote::default();
         for s in [
             Stream::Reference,
@@ -187,8 +188,10 @@ impl Recorder {
         dir: &Path,
         joints: usize,
         servo: bool,
+        sparse: bool,
     ) -> Result<Self> {
-        let files = StreamFiles::create(dir, joints, servo)?;
+        let mut files = StreamFiles::create(dir, joints, servo)?;
+        files.joiner.sparse = sparse;
         let (tx, rx) = rtrb::RingBuffer::new(RING);
         let writer = crate::run_files::spawn_writer(files, rx)?;
         Ok(Recorder {

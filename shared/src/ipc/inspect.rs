@@ -36,3 +36,16 @@ pub fn dead_nodes() -> Result<usize, IpcError> {
     .map_err(|e| svc_err("<nodes>", "cannot list nodes", e))?;
     Ok(dead)
 }
+
+/// Remove the resources of every dead node (its ports leave every service, so a publisher
+/// waiting on a dead subscriber's full buffer goes on). Returns how many were removed.
+pub fn reclaim_dead_nodes() -> usize {
+    let mut removed = 0;
+    let _ = Node::<Svc>::list(pinned_config(), |n| {
+        if let NodeState::Dead(dead) = n {
+            removed += dead.try_remove_stale_resources().is_ok() as usize;
+        }
+        CallbackProgression::Continue
+    });
+    removed
+}

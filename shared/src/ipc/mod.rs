@@ -95,7 +95,7 @@ pub use attributes::{attributes_of, ATTR_JOINTS, ATTR_LAYOUT, ATTR_PERIOD, ATTR_
 mod inspect;
 mod node;
 
-pub use inspect::{dead_nodes, services_under};
+pub use inspect::{dead_nodes, reclaim_dead_nodes, services_under};
 
 pub use node::{named_node, node, pinned_config, set_node_timeout, within_node_timeout};
 
@@ -171,6 +171,27 @@ fn open_event(
     )
 }
 
+/// A lossless publisher waiting on a full subscriber retries every [`RETRY_PAUSE`] and looks
+/// for dead nodes every this many retries (about every 100 ms).
+const DEAD_CHECK_EVERY: u64 = 2000;
+const RETRY_PAUSE: Duration = Duration::from_micros(50);
+
+/// The backpressure handler of a lossless (lockstep) publisher: wait for a subscriber whose
+/// buffer is full, as lockstep must, but every [`DEAD_CHECK_EVERY`] retries reclaim dead
+/// nodes. A subscriber whose process died (a killed gateway, recorder or monitor) then leaves
+/// the service and the send goes on, so a dead observer never stalls the set; a live one is
+/// still waited for. Only called on a full buffer, never by a discard-data publisher.
+fn wait_for_the_living(
+    info: &iceoryx2::port::BackpressureInfo,
+) -> iceoryx2::port::BackpressureAction {
+    if info.retries % DEAD_CHECK_EVERY == DEAD_CHECK_EVERY - 1 {
+        reclaim_dead_nodes();
+    } else {
+        std::thread::sleep(RETRY_PAUSE);
+    }
+    iceoryx2::port::BackpressureAction::Retry
+}
+
 /// The sending end of a stream.
 pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
     name: String,
@@ -193,6 +214,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             .publisher_builder()
             .max_loaned_samples(1)
             .backpressure_strategy(strategy)
+            .set_backpressure_handler(wait_for_the_living)
             .create()
             .map_err(|e| svc_err(&name, "cannot create the publisher", e))?;
         let notifier = open_event(node, bus, stream)?

@@ -1,0 +1,138 @@
+//! `hand record --zenoh ENDPOINT`: the recording of `hand record`, made on another machine from
+//! what that box's `hand gateway` publishes. The run directory is the same (stream CSVs,
+//! `trajectory.csv`, `summary.json`, figures) with the gateway's decimated samples, and
+//! `summary.json` says where they came from and at what rate (`remote`). It stops when the
+//! finger's processes (their liveliness tokens) or the gateway have been gone for a second, or
+//! on Ctrl-C.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Context};
+use shared::ipc::Bus;
+
+use crate::failure::{runtime, usage, Failure};
+use crate::record_cmd::RecordArgs;
+use crate::recorder::Recorder;
+use crate::remote::{Remote, RemoteSet};
+use crate::sim_cmd::{install_handler, interrupted, RemoteInfo, Report};
+use crate::summary::RunLabel;
+
+/// The first samples of the finger until one tells its joints (waiting up to `wait`).
+fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<Remote>), Failure> {
+    let start = Instant::now();
+    let mut pending = Vec::new();
+    loop {
+        if let Some(s) = set.next(Duration::from_millis(20)) {
+            let stream = crate::gateway::wire::stream_of(&s.row);
+            let joints = (stream != shared::ipc::Stream::Servo).then_some(s.head.count);
+            pending.push(s);
+            if let Some(n) = joints {
+                return Ok((n, pending));
+            }
+        }
+        if interrupted() || start.elapsed().as_secs_f64() > wait {
+            let why = set.first_error.clone().map_or(String::new(), |e| {
+                format!(
+                    " ({} messages did not decode; the first: {e})",
+                    set.undecodable
+                )
+            });
+            return Err(runtime(anyhow!(
+                "no sample of {what} came over Zenoh (waited {wait} s){why}: is `hand gateway --prefix` running on the set's box, with the set started?"
+            )));
+        }
+    }
+}
+
+pub fn record(args: RecordArgs) -> Result<(), Failure> {
+    let endpoint = args.zenoh.clone().unwrap_or_default();
+    let config = crate::remote::client_config(&endpoint).map_err(usage)?;
+    install_handler()?;
+    let what = format!("hand/{}/{}", args.prefix, args.finger);
+    let mut set =
+        RemoteSet::open(config, &endpoint, &args.prefix, Some(&args.finger)).map_err(runtime)?;
+    let (joints, pending) = first(&mut set, args.wait, &what)?;
+    let rate = pending.first().map_or(0, |s| s.head.rate_hz);
+    let name = format!("record-{}", args.prefix);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::timestamp::run_dir(&name));
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating the output directory {}", out.display()))
+        .map_err(runtime)?;
+    let bus = Bus {
+        prefix: args.prefix.clone(),
+        finger: args.finger.clone(),
+        lossless: false,
+        max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
+        shape: None,
+    };
+    let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
+    let started = Instant::now();
+    let mut recorder = Recorder::remote(&bus, &out, joints).map_err(runtime)?;
+    let mut next = [0u64; 4];
+    for s in pending {
+        recorder.take_remote(s.row, s.head.sent_before, &mut next);
+    }
+    println!(
+        "recording {what}/… over Zenoh from {endpoint} ({}) into {} (Ctrl-C to stop)",
+        match rate {
+            0 => "every sample".to_string(),
+            r => format!("decimated to {r} Hz"),
+        },
+        out.display()
+    );
+    let stopped = watch(&mut set, &mut recorder, &args.finger, &mut next)?;
+    let recorded = recorder.finish().map_err(runtime)?;
+    let label = RunLabel {
+        name: &name,
+        finger: &args.finger,
+        reference: "recorded",
+        variant: "recorded",
+    };
+    let wall = started.elapsed().as_secs_f64();
+    let mut report = Report::recorded(meta, &label, "recorded", wall, &recorder, &recorded);
+    report.remote = Some(RemoteInfo {
+        zenoh: endpoint,
+        decimation_hz: rate,
+        undecodable: set.undecodable,
+    });
+    crate::record_cmd::conclude(&out, &report, stopped)
+}
+
+/// Record until Ctrl-C (true), or until the finger's processes or the gateway have been gone
+/// for a second (false).
+fn watch(
+    set: &mut RemoteSet,
+    recorder: &mut Recorder,
+    finger: &str,
+    next: &mut [u64; 4],
+) -> Result<bool, Failure> {
+    let mut gone_since: Option<Instant> = None;
+    loop {
+        let mut budget = 1024;
+        let mut wait = Duration::from_millis(10);
+        while let Some(s) = set.next(wait) {
+            recorder.take_remote(s.row, s.head.sent_before, next);
+            wait = Duration::ZERO;
+            budget -= 1;
+            if budget == 0 {
+                break;
+            }
+        }
+        recorder.poll(Duration::ZERO).map_err(runtime)?;
+        if interrupted() {
+            return Ok(true);
+        }
+        let alive = set.gateway_alive() && !set.processes(finger).is_empty();
+        if alive {
+            gone_since = None;
+        } else if gone_since.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1) {
+            while let Some(s) = set.next(Duration::from_millis(50)) {
+                recorder.take_remote(s.row, s.head.sent_before, next);
+            }
+            return Ok(false);
+        }
+    }
+}

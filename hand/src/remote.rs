@@ -1,0 +1,199 @@
+//! A set seen from another machine through `hand gateway`: a Zenoh client session subscribed to
+//! `hand/<prefix>/…` (samples in the gateway's binary layout) and to its liveliness tokens
+//! (which processes run, whether the gateway does). Used by `hand record --zenoh` and
+//! `hand monitor --zenoh`; it declares nothing a gateway would take input from.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{anyhow, Result};
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::{Session, Wait};
+
+use crate::gateway::wire::{self, Head, Row};
+
+/// The session's configuration: a Zenoh JSON5 file when `endpoint` names one, otherwise a
+/// client connecting to `endpoint` (`tcp/HOST:PORT`, `tls/HOST:PORT`) with scouting off.
+pub fn client_config(endpoint: &str) -> Result<zenoh::Config> {
+    if Path::new(endpoint).is_file() {
+        return zenoh::Config::from_file(endpoint)
+            .map_err(|e| anyhow!("--zenoh {endpoint}: not a Zenoh configuration ({e})"));
+    }
+    let Some((proto, addr)) = endpoint.split_once('/') else {
+        return Err(anyhow!(
+            "--zenoh {endpoint}: neither a file nor an endpoint like tcp/192.168.1.10:7447"
+        ));
+    };
+    if proto.is_empty() || addr.is_empty() || endpoint.contains(['"', '\\']) {
+        return Err(anyhow!(
+            "--zenoh {endpoint}: an endpoint is PROTOCOL/HOST:PORT, like tcp/192.168.1.10:7447"
+        ));
+    }
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v)
+            .map_err(|e| anyhow!("--zenoh {endpoint}: {k}: {e}"))
+    };
+    set(&mut c, "mode", "\"client\"")?;
+    set(&mut c, "connect/endpoints", &format!("[\"{endpoint}\"]"))?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    Ok(c)
+}
+
+/// Samples queued between the network and the reader (a second of four streams at 2 kHz).
+const QUEUE: usize = 8192;
+
+/// One sample of a remote set.
+pub struct Remote {
+    pub finger: String,
+    pub head: Head,
+    pub row: Row,
+}
+
+pub struct RemoteSet {
+    _session: Session,
+    samples: Subscriber<FifoChannelHandler<Sample>>,
+    alive: Subscriber<FifoChannelHandler<Sample>>,
+    prefix: String,
+    /// Liveliness tokens alive under `hand/<prefix>/`.
+    tokens: BTreeSet<String>,
+    /// Messages that were not samples of the documented layout, and why the first was not.
+    pub undecodable: u64,
+    pub first_error: Option<String>,
+}
+
+impl RemoteSet {
+    /// Connect and subscribe to the samples of `finger` (every finger for None).
+    pub fn open(
+        config: zenoh::Config,
+        endpoint: &str,
+        prefix: &str,
+        finger: Option<&str>,
+    ) -> Result<Self> {
+        let session = zenoh::open(config).wait().map_err(|e| {
+            anyhow!("cannot reach a Zenoh peer at {endpoint} ({e}): is `hand gateway` running there, and listening on that address?")
+        })?;
+        let key = format!("hand/{prefix}/{}/*", finger.unwrap_or("*"));
+        let samples = session
+            .declare_subscriber(key.clone())
+            .with(FifoChannel::new(QUEUE))
+            .wait()
+            .map_err(|e| anyhow!("cannot subscribe to {key}: {e}"))?;
+        let alive = session
+            .liveliness()
+            .declare_subscriber(format!("hand/{prefix}/**"))
+            .history(true)
+            .wait()
+            .map_err(|e| anyhow!("cannot subscribe to the liveliness of hand/{prefix}: {e}"))?;
+        Ok(RemoteSet {
+            _session: session,
+            samples,
+            alive,
+            prefix: prefix.to_string(),
+            tokens: BTreeSet::new(),
+            undecodable: 0,
+            first_error: None,
+        })
+    }
+
+    /// The next sample (waiting up to `timeout`); the gateway's status and anything that does
+    /// not decode are passed over (counted).
+    pub fn next(&mut self, timeout: Duration) -> Option<Remote> {
+        self.update_alive();
+        let mut wait = timeout;
+        loop {
+            let sample = self.samples.recv_timeout(wait).ok().flatten()?;
+            wait = Duration::ZERO;
+            let key = sample.key_expr().as_str().to_string();
+            let Some(finger) = finger_of(&self.prefix, &key) else {
+                continue;
+            };
+            match wire::decode(&sample.payload().to_bytes()) {
+                Ok((head, row)) => return Some(Remote { finger, head, row }),
+                Err(e) => {
+                    self.undecodable += 1;
+                    self.first_error
+                        .get_or_insert_with(|| format!("{key}: {e}"));
+                }
+            }
+        }
+    }
+
+    /// Take the liveliness changes that came.
+    fn update_alive(&mut self) {
+        while let Ok(Some(s)) = self.alive.try_recv() {
+            let key = s.key_expr().as_str().to_string();
+            match s.kind() {
+                SampleKind::Put => self.tokens.insert(key),
+                SampleKind::Delete => self.tokens.remove(&key),
+            };
+        }
+    }
+
+    /// Whether the gateway's own token is alive.
+    pub fn gateway_alive(&mut self) -> bool {
+        self.update_alive();
+        self.tokens
+            .contains(&format!("hand/{}/gateway", self.prefix))
+    }
+
+    /// The processes alive behind `finger` (their tokens' last chunk).
+    pub fn processes(&mut self, finger: &str) -> Vec<String> {
+        self.update_alive();
+        let head = format!("hand/{}/{finger}/alive/", self.prefix);
+        self.tokens
+            .iter()
+            .filter_map(|t| t.strip_prefix(&head))
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// The fingers with a process alive: the five-finger hand's in anatomical order, then any
+    /// others by name.
+    pub fn fingers(&mut self) -> Vec<String> {
+        self.update_alive();
+        let head = format!("hand/{}/", self.prefix);
+        let mut out: Vec<String> = self
+            .tokens
+            .iter()
+            .filter_map(|t| t.strip_prefix(&head)?.split_once("/alive/"))
+            .map(|(f, _)| f.to_string())
+            .collect();
+        crate::monitor::rank_fingers(&mut out);
+        out
+    }
+}
+
+/// The finger of a sample key `hand/<prefix>/<finger>/<stream>` (None for the gateway's own).
+fn finger_of(prefix: &str, key: &str) -> Option<String> {
+    let rest = key.strip_prefix(&format!("hand/{prefix}/"))?;
+    let (finger, _) = rest.split_once('/')?;
+    (finger != "gateway").then(|| finger.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_endpoint_or_a_file_makes_the_client_configuration() {
+        let c = client_config("tcp/10.0.0.2:7447").unwrap();
+        assert!(c
+            .get_json("connect/endpoints")
+            .unwrap()
+            .contains("tcp/10.0.0.2:7447"));
+        assert!(c.get_json("mode").unwrap().contains("client"));
+        for bad in ["10.0.0.2:7447", "tcp/", "/x", "tcp/\"a"] {
+            assert!(client_config(bad).is_err(), "{bad}");
+        }
+        assert_eq!(
+            finger_of("p", "hand/p/thumb/state").as_deref(),
+            Some("thumb")
+        );
+        assert_eq!(finger_of("p", "hand/p/gateway/status"), None);
+        assert_eq!(finger_of("p", "hand/q/thumb/state"), None);
+    }
+}
