@@ -176,3 +176,34 @@ pub fn assert_columns_have_one_type(path: &Path) {
         }
     }
 }
+
+/// The interpreter to use: `HAND_PYTHON`, the CI venv, or `python3`.
+pub fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("HAND_PYTHON") {
+        return p.into();
+    }
+    let venv = root().join("target/py-venv/bin/python");
+    if venv.exists() {
+        return venv;
+    }
+    "python3".into()
+}
+
+/// Whether `python` runs and has `module`; why not otherwise.
+pub fn has_python(module: &str) -> Result<(), String> {
+    match std::process::Command::new(python())
+        .args(["-c", &format!("import {module}")])
+        .output()
+    {
+        Err(e) => Err(format!("{} does not run: {e}", python().display())),
+        Ok(o) if !o.status.success() => Err(format!(
+            "{} has no `{module}` ({})",
+            python().display(),
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        )),
+        Ok(_) => Ok(()),
+    }
+}

@@ -3,42 +3,10 @@
 //! skipped, saying so, where Python or the package is missing (`.ci/run` installs the package
 //! into `target/py-venv`; `HAND_PYTHON` names another interpreter).
 
-use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hand_tests::{bin, config_copy, root, scratch};
-
-/// The interpreter to use: `HAND_PYTHON`, the CI venv, or `python3`.
-fn python() -> PathBuf {
-    if let Some(p) = std::env::var_os("HAND_PYTHON") {
-        return p.into();
-    }
-    let venv = root().join("target/py-venv/bin/python");
-    if venv.exists() {
-        return venv;
-    }
-    "python3".into()
-}
-
-/// Whether `python` runs and has `module`; why not otherwise.
-fn has(module: &str) -> Result<(), String> {
-    match Command::new(python())
-        .args(["-c", &format!("import {module}")])
-        .output()
-    {
-        Err(e) => Err(format!("{} does not run: {e}", python().display())),
-        Ok(o) if !o.status.success() => Err(format!(
-            "{} has no `{module}` ({})",
-            python().display(),
-            String::from_utf8_lossy(&o.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-        )),
-        Ok(_) => Ok(()),
-    }
-}
+use hand_tests::{bin, config_copy, has_python as has, python, root, scratch};
 
 /// Run a Python example (killed after 60 s); its exit code and standard output.
 fn example(args: &[&str]) -> (Option<i32>, String, String) {

@@ -1,0 +1,402 @@
+//! `hand gateway` on loopback, through the real binaries: a remote recording over Zenoh holds
+//! the local recording's samples, decimated; a Python subscriber through the official
+//! `eclipse-zenoh` package decodes the documented layout; a `ros2-client` subscriber receives
+//! the JointState messages; a killed gateway changes nothing for a lockstep set. Each test's
+//! gateway listens on a port of its own.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use hand_tests::{bin, config_copy, has_python, python, root, scratch};
+
+/// A loopback port nobody listens on now.
+fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
+/// A gateway configuration listening on `port` of loopback only.
+fn zenoh_config(dir: &Path, port: u16) -> PathBuf {
+    let p = dir.join("zenoh.json5");
+    let text = format!(
+        "{{ mode: \"peer\", listen: {{ endpoints: [\"tcp/127.0.0.1:{port}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}\n"
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// `hand gateway` started with `args`, once it says it republishes; its lines come on the
+/// receiver.
+fn gateway(args: &[&str]) -> (Child, mpsc::Receiver<String>) {
+    let mut child = Command::new(bin("hand"))
+        .arg("gateway")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = mpsc::channel();
+    for out in [
+        Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+        Box::new(child.stderr.take().unwrap()),
+    ] {
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+    }
+    let start = Instant::now();
+    loop {
+        match rx.recv_timeout(Duration::from_secs(1)) {
+            Ok(l) if l.contains("republishing") => break,
+            Ok(_) => {}
+            Err(_) => assert!(
+                start.elapsed() < Duration::from_secs(30) && child.try_wait().unwrap().is_none(),
+                "the gateway did not start"
+            ),
+        }
+    }
+    (child, rx)
+}
+
+/// Stop a gateway with SIGINT; its exit status and the lines it printed.
+fn stop(mut child: Child, rx: &mpsc::Receiver<String>) -> (bool, String) {
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    (
+        status.success(),
+        rx.try_iter().collect::<Vec<_>>().join("\n"),
+    )
+}
+
+/// A `hand sim` of `cfg` on `prefix` into `out` (mode as given), run to the end.
+fn sim(cfg: &str, prefix: &str, mode: &str, out: &Path) {
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "sim", "--mode", mode, "--prefix", prefix, "--config", cfg, "--out",
+        ])
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A CSV file's rows by their `seq` column, each as column → text.
+fn rows_by_seq(path: &Path) -> HashMap<String, HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines
+        .map(|l| {
+            let row: HashMap<String, String> = header
+                .iter()
+                .zip(l.split(','))
+                .map(|(h, v)| (h.to_string(), v.to_string()))
+                .collect();
+            (row["seq"].clone(), row)
+        })
+        .collect()
+}
+
+#[test]
+fn a_remote_recording_holds_the_local_samples_decimated() {
+    let dir = scratch("gw-record");
+    let port = free_port();
+    let prefix = format!("gwr-{}", std::process::id());
+    let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
+    let zcfg = zenoh_config(&dir, port);
+    let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let remote_dir = dir.join("remote");
+    let recorder = Command::new(bin("hand"))
+        .args(["record", "--prefix", &prefix, "--wait", "60", "--zenoh"])
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .arg("--out")
+        .arg(&remote_dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let local = dir.join("local");
+    sim(&cfg, &prefix, "lockstep", &local);
+    let rec = recorder.wait_with_output().unwrap();
+    let (gw_ok, gw_log) = stop(gw, &gw_lines);
+    let rec_out =
+        String::from_utf8_lossy(&rec.stdout).to_string() + &String::from_utf8_lossy(&rec.stderr);
+    assert!(rec.status.success(), "hand record --zenoh: {rec_out}");
+    assert!(gw_ok, "gateway: {gw_log}");
+    // Every stream: each remote row is the local row of the same sequence number, column by
+    // column (but `recorded_ns`, which says when each recorder took it), at 100 Hz of a 1 kHz
+    // set: every tenth period.
+    for stream in ["reference", "state", "command"] {
+        let local_rows = rows_by_seq(&local.join(format!("{stream}.csv")));
+        let remote_rows = rows_by_seq(&remote_dir.join(format!("{stream}.csv")));
+        let expected = local_rows.len() / 10;
+        assert!(
+            remote_rows.len() * 10 >= expected * 8 && remote_rows.len() <= expected + 1,
+            "{stream}: {} remote rows of {} local ({rec_out})",
+            remote_rows.len(),
+            local_rows.len()
+        );
+        for (seq, row) in &remote_rows {
+            let l = &local_rows[seq];
+            for (col, v) in row {
+                if col != "recorded_ns" {
+                    assert_eq!(&l[col], v, "{stream} seq {seq} column {col}");
+                }
+            }
+            let k: u64 = row["k"].parse().unwrap();
+            assert_eq!(k % 10, 0, "{stream}: period {k} is off the 100 Hz grid");
+        }
+    }
+    let summary = hand_tests::summary(&remote_dir);
+    assert_eq!(summary["remote"]["decimation_hz"], 100, "{summary}");
+    assert_eq!(summary["remote"]["undecodable"], 0);
+    assert_eq!(summary["missing_periods"], 0, "{summary}");
+    assert!(gw_log.contains("0 dropped"), "{gw_log}");
+}
+
+#[test]
+fn a_killed_gateway_changes_nothing_for_a_lockstep_set() {
+    let dir = scratch("gw-killed");
+    let prefix = format!("gwk-{}", std::process::id());
+    let cfg = config_copy(&dir, "thumb-sine-preview", 30.0);
+    let zcfg = zenoh_config(&dir, free_port());
+    let alone = dir.join("alone");
+    sim(&cfg, &format!("{prefix}-alone"), "lockstep", &alone);
+    let (mut gw, lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let mut run = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "sim", "--mode", "lockstep", "--prefix", &prefix, "--config", &cfg, "--out",
+        ])
+        .arg(dir.join("with"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Killed once it has subscribed, while the set runs.
+    let start = Instant::now();
+    while !lines.try_iter().any(|l| l.contains("subscribed to")) {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the gateway never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    gw.kill().unwrap();
+    gw.wait().unwrap();
+    let status = run.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut run.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(
+        status.success(),
+        "the set did not finish without its gateway: {err}"
+    );
+    let a = std::fs::read_to_string(alone.join("trajectory.csv")).unwrap();
+    let b = std::fs::read_to_string(dir.join("with/trajectory.csv")).unwrap();
+    assert_eq!(a.lines().count(), 30_002);
+    assert!(
+        a == b,
+        "the trajectory differs with a gateway killed during the run"
+    );
+    let s = hand_tests::summary(&dir.join("with"));
+    for st in s["streams"].as_array().unwrap() {
+        assert_eq!(st["lost"], 0, "{st}");
+        assert_eq!(st["lost_by_consumer"], 0, "{st}");
+    }
+}
+
+#[test]
+fn a_python_zenoh_subscriber_decodes_the_documented_layout() {
+    if let Err(why) = has_python("zenoh") {
+        println!("skipped: {why} (pip install eclipse-zenoh)");
+        return;
+    }
+    let dir = scratch("gw-python");
+    let port = free_port();
+    let prefix = format!("gwp-{}", std::process::id());
+    let cfg = config_copy(&dir, "thumb-sine-preview", 2.0);
+    let zcfg = zenoh_config(&dir, port);
+    let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let mut py = Command::new(python())
+        .current_dir(root().join("python"))
+        .args([
+            "subscribe_zenoh.py",
+            &format!("tcp/127.0.0.1:{port}"),
+            &prefix,
+            "thumb",
+            "50",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(py.stderr.take().unwrap());
+    let mut first = String::new();
+    err.read_line(&mut first).unwrap();
+    assert!(first.contains("subscribed"), "python: {first}");
+    let local = dir.join("local");
+    sim(&cfg, &prefix, "lockstep", &local);
+    let out = py.wait_with_output().unwrap();
+    let _ = stop(gw, &gw_lines);
+    assert!(out.status.success(), "python exit {:?}", out.status);
+    let states = rows_by_seq(&local.join("state.csv"));
+    let decoded: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(decoded.len(), 50);
+    for d in &decoded {
+        let l = &states[&d["seq"].to_string()];
+        for (col, v) in d.as_object().unwrap() {
+            if ["recorded_ns", "rate_hz", "sent_before", "commands_rejected"]
+                .contains(&col.as_str())
+            {
+                continue;
+            }
+            let text = v.as_str().map(str::to_string).unwrap_or(v.to_string());
+            let same = text == l[col] || text.parse::<f64>().ok() == l[col].parse::<f64>().ok();
+            assert!(
+                same,
+                "seq {}: {col} decoded {text}, recorded {}",
+                d["seq"], l[col]
+            );
+        }
+        assert_eq!(d["rate_hz"], 100);
+    }
+}
+
+/// `std_msgs/Header` and `sensor_msgs/JointState` as a ROS 2 subscriber defines them (here, not
+/// taken from hand).
+mod ros {
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    pub struct Header {
+        pub stamp: ros2_client::builtin_interfaces::Time,
+        pub frame_id: String,
+    }
+
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    pub struct JointState {
+        pub header: Header,
+        pub name: Vec<String>,
+        pub position: Vec<f64>,
+        pub velocity: Vec<f64>,
+        pub effort: Vec<f64>,
+    }
+}
+
+#[test]
+fn a_ros2_subscriber_receives_the_joint_states() {
+    use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+    let dir = scratch("gw-ros2");
+    let prefix = format!("gwros{}", std::process::id());
+    let domain = (40 + std::process::id() % 150) as u16;
+    let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
+    let zcfg = zenoh_config(&dir, free_port());
+    let (gw, gw_lines) = gateway(&[
+        "--prefix",
+        &prefix,
+        "--zenoh",
+        zcfg.to_str().unwrap(),
+        "--ros2",
+        "--ros2-domain",
+        &domain.to_string(),
+    ]);
+    let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/test", "listener").unwrap(),
+            NodeOptions::new(),
+        )
+        .unwrap();
+    let qos = ros2_client::QosProfile::publisher_default();
+    let ns = format!("/hand/{prefix}/thumb/joint_states");
+    let mut subscribe = |which: &str| {
+        let topic = node
+            .create_topic(
+                &Name::new(&ns, which).unwrap(),
+                MessageTypeName::new("sensor_msgs", "JointState"),
+                &qos,
+            )
+            .unwrap();
+        node.create_subscription::<ros::JointState>(&topic, None)
+            .unwrap()
+    };
+    let (desired, actual) = (subscribe("desired"), subscribe("actual"));
+    let local = dir.join("local");
+    let run = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "sim", "--mode", "realtime", "--prefix", &prefix, "--config", &cfg, "--out",
+        ])
+        .arg(&local)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let (mut got_desired, mut got_actual) = (Vec::new(), Vec::new());
+    let start = Instant::now();
+    let mut run = run;
+    while start.elapsed() < Duration::from_secs(30) {
+        while let Ok(Some((m, _))) = desired.take() {
+            got_desired.push(m);
+        }
+        while let Ok(Some((m, _))) = actual.take() {
+            got_actual.push(m);
+        }
+        if run.try_wait().unwrap().is_some() && !got_actual.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(run.wait().unwrap().success());
+    let (_, gw_log) = stop(gw, &gw_lines);
+    assert!(
+        got_actual.len() >= 50 && got_desired.len() >= 50,
+        "{} actual and {} desired JointState messages ({gw_log})",
+        got_actual.len(),
+        got_desired.len()
+    );
+    // The values are the recorded ones: every actual message is a row of state.csv (q, q̇),
+    // every desired one a row of reference.csv (z, ż).
+    let key = |p: &[f64]| {
+        p.iter()
+            .map(|v| format!("{v}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let table = |file: &str, cols: [&str; 4]| -> std::collections::HashSet<String> {
+        rows_by_seq(&local.join(file))
+            .values()
+            .map(|r| cols.map(|c| r[c].clone()).join(","))
+            .collect()
+    };
+    let states = table("state.csv", ["q1", "q2", "qd1", "qd2"]);
+    let refs = table("reference.csv", ["z1", "z2", "zd1", "zd2"]);
+    for m in &got_actual {
+        assert_eq!(m.name, ["thumb_j1", "thumb_j2"]);
+        assert_eq!(m.effort.len(), 2);
+        let row = key(&[&m.position[..], &m.velocity[..]].concat());
+        assert!(states.contains(&row), "actual {row} is no recorded state");
+    }
+    for m in &got_desired {
+        assert_eq!(m.name, ["thumb_j1", "thumb_j2"]);
+        let row = key(&[&m.position[..], &m.velocity[..]].concat());
+        assert!(
+            refs.contains(&row),
+            "desired {row} is no recorded reference"
+        );
+    }
+}
