@@ -1,6 +1,8 @@
 //! Helpers for the integration tests: locating (and if need be building) the real binaries,
 //! scratch directories.
 
+pub mod gw;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -1,0 +1,105 @@
+//! Helpers of the gateway tests: a free loopback port, a gateway configuration on it, the
+//! gateway and a set started and stopped, a CSV file's rows by sequence number.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use crate::{bin, root};
+
+/// A loopback port nobody listens on now.
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
+/// A gateway configuration listening on `port` of loopback only.
+pub fn zenoh_config(dir: &Path, port: u16) -> PathBuf {
+    let p = dir.join("zenoh.json5");
+    let text = format!(
+        "{{ mode: \"peer\", listen: {{ endpoints: [\"tcp/127.0.0.1:{port}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}\n"
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// `hand gateway` started with `args`, once it says it republishes; its lines come on the
+/// receiver.
+pub fn gateway(args: &[&str]) -> (Child, mpsc::Receiver<String>) {
+    let mut child = Command::new(bin("hand"))
+        .arg("gateway")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = mpsc::channel();
+    for out in [
+        Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+        Box::new(child.stderr.take().unwrap()),
+    ] {
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+    }
+    let start = Instant::now();
+    loop {
+        match rx.recv_timeout(Duration::from_secs(1)) {
+            Ok(l) if l.contains("republishing") => break,
+            Ok(_) => {}
+            Err(_) => assert!(
+                start.elapsed() < Duration::from_secs(30) && child.try_wait().unwrap().is_none(),
+                "the gateway did not start"
+            ),
+        }
+    }
+    (child, rx)
+}
+
+/// Stop a gateway with SIGINT; its exit status and the lines it printed.
+pub fn stop(mut child: Child, rx: &mpsc::Receiver<String>) -> (bool, String) {
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    (
+        status.success(),
+        rx.try_iter().collect::<Vec<_>>().join("\n"),
+    )
+}
+
+/// A `hand sim` of `cfg` on `prefix` into `out` (mode as given), run to the end.
+pub fn sim(cfg: &str, prefix: &str, mode: &str, out: &Path) {
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args([
+            "sim", "--mode", mode, "--prefix", prefix, "--config", cfg, "--out",
+        ])
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A CSV file's rows by their `seq` column, each as column → text.
+pub fn rows_by_seq(path: &Path) -> HashMap<String, HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines
+        .map(|l| {
+            let row: HashMap<String, String> = header
+                .iter()
+                .zip(l.split(','))
+                .map(|(h, v)| (h.to_string(), v.to_string()))
+                .collect();
+            (row["seq"].clone(), row)
+        })
+        .collect()
+}
