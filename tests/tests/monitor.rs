@@ -67,9 +67,22 @@ fn start_monitor(
     Arc<Mutex<String>>,
     std::thread::JoinHandle<()>,
 ) {
+    start_monitor_with(&["--prefix", prefix, "--finger", finger])
+}
+
+/// `hand monitor ARGS` in a pseudo-terminal.
+fn start_monitor_with(
+    args: &[&str],
+) -> (
+    std::process::Child,
+    std::fs::File,
+    Arc<Mutex<String>>,
+    std::thread::JoinHandle<()>,
+) {
     let (master, slave) = pty();
     let monitor = Command::new(bin("hand"))
-        .args(["monitor", "--prefix", prefix, "--finger", finger])
+        .arg("monitor")
+        .args(args)
         .stdin(Stdio::from(slave.try_clone().unwrap()))
         .stdout(Stdio::from(slave.try_clone().unwrap()))
         .stderr(Stdio::from(slave))
@@ -242,4 +255,67 @@ fn monitor_switches_between_the_fingers_of_a_hand() {
     assert!(sim.wait().unwrap().success());
     drop(master);
     let _ = reader.join();
+}
+
+#[test]
+fn a_remote_monitor_shows_a_hand_through_its_gateway() {
+    use hand_tests::gw::{free_port, gateway, stop, zenoh_config};
+    let dir = scratch("monitor-remote");
+    let prefix = format!("monr-{}", std::process::id());
+    let cfg = dir.join("two.toml");
+    std::fs::write(
+        &cfg,
+        "[[finger]]\npreset = \"thumb\"\n[[finger]]\npreset = \"index\"\n[reference]\nkind = \"sine\"\n[run]\nduration = 8.0\n",
+    )
+    .unwrap();
+    let port = free_port();
+    let zcfg = zenoh_config(&dir, port);
+    let (gw, lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let (mut monitor, mut master, screen, reader) =
+        start_monitor_with(&["--prefix", &prefix, "--zenoh", &endpoint]);
+    assert!(
+        wait_for(&screen, "over Zenoh from", Duration::from_secs(10)),
+        "remote monitor did not start: {}",
+        text(&screen.lock().unwrap())
+    );
+    let mut sim = realtime_sim(&prefix, &cfg, &dir.join("run"));
+    // The hand's fingers come from the gateway's liveliness tokens; the samples update the
+    // panel; Tab moves to the index.
+    for what in ["fingers: [thumb] index", "● controller", "● plant"] {
+        assert!(
+            wait_for(&screen, what, Duration::from_secs(20)),
+            "no {what:?} in {}",
+            text(&screen.lock().unwrap())
+        );
+    }
+    master.write_all(b"\t").unwrap();
+    assert!(
+        wait_for(&screen, "fingers: thumb [index]", Duration::from_secs(10)),
+        "Tab did not switch: {}",
+        text(&screen.lock().unwrap())
+    );
+    assert!(sim.wait().unwrap().success());
+    // The index was followed to the end of the run; then the set stopped and its processes'
+    // tokens are gone.
+    for what in [&format!("{prefix}/index"), "t = 8.00", "○ controller"] {
+        assert!(
+            wait_for(&screen, what, Duration::from_secs(10)),
+            "no {what:?} in {}",
+            text(&screen.lock().unwrap())
+        );
+    }
+    master.write_all(b"q").unwrap();
+    let start = Instant::now();
+    while monitor.try_wait().unwrap().is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "monitor did not quit on q"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(master);
+    let _ = reader.join();
+    let (ok, log) = stop(gw, &lines);
+    assert!(ok, "{log}");
 }

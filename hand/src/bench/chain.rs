@@ -9,6 +9,7 @@ use serde::Serialize;
 use shared::config::{self, Fingers, Hand, Mode, Schedule, Wake};
 use shared::process::ProcessKind;
 
+use super::beside::{self, GatewayMode};
 use super::machine::{self, Machine};
 use crate::failure::Failure;
 use crate::sim_cmd::{self, Report};
@@ -40,6 +41,14 @@ pub struct LoopArgs {
     /// configuration's `controller.schedule`). Every wake-up runs with each.
     #[arg(long, value_delimiter = ',')]
     pub schedule: Vec<Schedule>,
+    /// Gateways to compare, comma separated: off, zenoh, ros2 (default: off). With zenoh a
+    /// `hand gateway` republishes the set on Zenoh during the run (ros2: also on ROS 2), at
+    /// normal priority; every other setting runs with each, so the table shows what it costs.
+    #[arg(long, value_delimiter = ',')]
+    pub gateway: Vec<super::beside::GatewayMode>,
+    /// The gateway's decimation rate (Hz per stream; 0 = every sample).
+    #[arg(long, default_value_t = 100)]
+    pub gateway_rate: u32,
     /// The servo bridge on a built-in emulated board (pseudo-terminal) in plant-sim's place:
     /// adds the bridge's serial write to the table.
     #[arg(long)]
@@ -60,6 +69,11 @@ pub struct Trial {
     pub rate_hz: f64,
     pub wake: String,
     pub schedule: String,
+    /// The gateway beside the set: off, zenoh, ros2.
+    pub gateway: String,
+    /// The gateway's closing line (its counts), when one ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gateway_done: Option<String>,
     /// plant-sim, or servo-bridge (emulated board).
     pub plant: String,
     pub passed: bool,
@@ -88,6 +102,7 @@ pub struct LoopReport {
 pub struct MaxRate {
     pub wake: String,
     pub schedule: String,
+    pub gateway: String,
     pub max_rate_hz: Option<f64>,
 }
 
@@ -96,15 +111,21 @@ pub struct MaxRate {
 struct Setting {
     wake: Wake,
     schedule: Schedule,
+    gateway: GatewayMode,
 }
 
 impl Setting {
-    /// The trial's name: the wake-up, then `-predicted` for that schedule.
+    /// The trial's name: the wake-up, then `-predicted` for that schedule, then `-gw-<mode>`
+    /// with a gateway.
     fn name(&self) -> String {
-        match self.schedule {
-            Schedule::Measured => self.wake.name().to_string(),
-            Schedule::Predicted => format!("{}-predicted", self.wake.name()),
+        let mut n = self.wake.name().to_string();
+        if self.schedule == Schedule::Predicted {
+            n += "-predicted";
         }
+        if self.gateway != GatewayMode::Off {
+            n += &format!("-gw-{}", self.gateway.name());
+        }
+        n
     }
 }
 
@@ -159,24 +180,24 @@ fn trial(
         ProcessKind::PlantSim
     };
     println!(
-        "== {rate} Hz for {} s, {} wake-up, {} schedule, {plant}",
+        "== {rate} Hz for {} s, {} wake-up, {} schedule, {plant}, gateway {}",
         cfg.duration,
         set.wake.name(),
-        set.schedule.name()
+        set.schedule.name(),
+        set.gateway.name()
     );
     let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
-    let report = if args.emulated_board {
-        std::fs::create_dir_all(&out)
-            .with_context(|| format!("creating {}", out.display()))
-            .map_err(crate::failure::runtime)?;
-        let board = crate::run_cmd::start_emulated(&cfg, &out)?;
-        let port = board.link.display().to_string();
-        let r = crate::set_run::processes_with(&hand, &out, plant, Some(port), lock);
-        crate::run_cmd::finish_emulated(&board, &cfg, &out)?;
-        r?
-    } else {
-        crate::set_run::processes(&hand, &out, lock)?
+    let gateway = beside::start(set.gateway, &args.prefix, args.gateway_rate, &out)
+        .map_err(crate::failure::runtime)?;
+    let report = run_set(&hand, &cfg, args, &out, lock, plant);
+    let gateway_done = match gateway {
+        Some(g) => Some(g.stop().map_err(crate::failure::runtime)?),
+        None => None,
     };
+    if let Some(done) = &gateway_done {
+        println!("{done}");
+    }
+    let report = report?;
     let streams = || report.iter().flat_map(|r| r.streams.iter());
     let misses: u64 = streams().map(|s| s.deadline_misses).sum();
     let lost: u64 = streams().map(|s| s.lost + s.lost_by_consumer).sum();
@@ -193,6 +214,8 @@ fn trial(
         rate_hz: rate,
         wake: set.wake.name().to_string(),
         schedule: set.schedule.name().to_string(),
+        gateway: set.gateway.name().to_string(),
+        gateway_done,
         plant: plant.to_string(),
         passed: misses == 0 && lost == 0 && missing == 0,
         deadline_misses: misses,
@@ -200,6 +223,28 @@ fn trial(
         report,
         fingers,
     })
+}
+
+/// The set of one trial, on plant-sim or on the emulated board.
+fn run_set(
+    hand: &Hand,
+    cfg: &shared::config::Config,
+    args: &LoopArgs,
+    out: &std::path::Path,
+    lock: &crate::prefix_lock::PrefixLock,
+    plant: ProcessKind,
+) -> Result<Vec<Report>, Failure> {
+    if !args.emulated_board {
+        return crate::set_run::processes(hand, out, lock);
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating {}", out.display()))
+        .map_err(crate::failure::runtime)?;
+    let board = crate::run_cmd::start_emulated(cfg, out)?;
+    let port = board.link.display().to_string();
+    let r = crate::set_run::processes_with(hand, out, plant, Some(port), lock);
+    crate::run_cmd::finish_emulated(&board, cfg, out)?;
+    r
 }
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
@@ -237,22 +282,37 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     } else {
         args.schedule.clone()
     };
-    let mut trials = Vec::new();
-    let mut max_rates = Vec::new();
+    let gateways = if args.gateway.is_empty() {
+        vec![GatewayMode::Off]
+    } else {
+        args.gateway.clone()
+    };
+    let mut settings = Vec::new();
     for wake in wakes {
         for &schedule in &schedules {
-            if sim_cmd::interrupted() {
-                break;
-            }
-            let set = Setting { wake, schedule };
-            let found = search(&base, args, &lock, &dir, set, &mut trials)?;
-            if args.find_max_rate {
-                max_rates.push(MaxRate {
-                    wake: wake.name().to_string(),
-                    schedule: schedule.name().to_string(),
-                    max_rate_hz: found,
+            for &gateway in &gateways {
+                settings.push(Setting {
+                    wake,
+                    schedule,
+                    gateway,
                 });
             }
+        }
+    }
+    let mut trials = Vec::new();
+    let mut max_rates = Vec::new();
+    for set in settings {
+        if sim_cmd::interrupted() {
+            break;
+        }
+        let found = search(&base, args, &lock, &dir, set, &mut trials)?;
+        if args.find_max_rate {
+            max_rates.push(MaxRate {
+                wake: set.wake.name().to_string(),
+                schedule: set.schedule.name().to_string(),
+                gateway: set.gateway.name().to_string(),
+                max_rate_hz: found,
+            });
         }
     }
     print_trials(args, &trials, &max_rates);
@@ -272,7 +332,7 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
 /// The table of every trial (a row per finger for a hand of several), and the highest clean
 /// rate per wake-up when searched.
 fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
-    println!("rate [Hz]  wake-up  schedule   finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
+    println!("rate [Hz]  wake-up  schedule   gateway  finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
     for t in trials {
         let rows: Vec<&Report> = if t.fingers.is_empty() {
             vec![&t.report]
@@ -286,12 +346,12 @@ fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
     for m in max_rates {
         match m.max_rate_hz {
             Some(r) => println!(
-                "{} wake-up, {} schedule: highest rate with no deadline miss and no loss: {r} Hz",
-                m.wake, m.schedule
+                "{} wake-up, {} schedule, gateway {}: highest rate with no deadline miss and no loss: {r} Hz",
+                m.wake, m.schedule, m.gateway
             ),
             None => println!(
-                "{} wake-up, {} schedule: no rate from {} Hz up passed",
-                m.wake, m.schedule, args.rate
+                "{} wake-up, {} schedule, gateway {}: no rate from {} Hz up passed",
+                m.wake, m.schedule, m.gateway, args.rate
             ),
         }
     }
@@ -317,10 +377,11 @@ fn print_row(args: &LoopArgs, t: &Trial, r: &Report) {
     let misses: u64 = r.streams.iter().map(|s| s.deadline_misses).sum();
     let lost: u64 = r.streams.iter().map(|s| s.lost + s.lost_by_consumer).sum();
     println!(
-        "{:>9}  {:>7}  {:>9}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
+        "{:>9}  {:>7}  {:>9}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
         t.rate_hz,
         t.wake,
         t.schedule,
+        t.gateway,
         r.summary.finger,
         t.passed,
         misses,

@@ -1,6 +1,7 @@
 //! `hand bench`: latency benchmarks of the transport (`ipc`), of the whole chain (`loop`) and
 //! of the controller step part by part (`step`), and how they grow (`scale`).
 
+pub mod beside;
 pub mod chain;
 pub mod ipc;
 pub mod machine;
