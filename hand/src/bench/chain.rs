@@ -247,31 +247,9 @@ fn run_set(
     r
 }
 
-pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
-    let meta = crate::meta::BenchMeta::bench("loop", args);
-    let base = match &args.config {
-        Some(p) => config::load_hand(p).map_err(crate::failure::usage)?,
-        None => Hand::from(config::builtin_default()),
-    };
-    if args.emulated_board && base.fingers.len() > 1 {
-        return Err(crate::failure::usage(anyhow!(
-            "--emulated-board runs the servo bridge, which drives one finger so far; the hand has {} (drop --emulated-board to run it on plant-sim)",
-            base.fingers.len()
-        )));
-    }
-    config::check_name(
-        std::path::Path::new("the command line"),
-        "--prefix",
-        &args.prefix,
-    )
-    .map_err(crate::failure::usage)?;
-    let lock = crate::prefix_lock::take(&args.prefix).map_err(crate::failure::usage)?;
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir("bench-loop"));
-    let machine = machine::describe();
-    println!("{}", machine.line());
+/// Every combination of the wake-ups, schedules and gateways asked for (the configuration's,
+/// and no gateway, by default).
+fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
     let wakes = if args.wake.is_empty() {
         vec![base.fingers[0].wake]
     } else {
@@ -299,6 +277,35 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
             }
         }
     }
+    settings
+}
+
+pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
+    let meta = crate::meta::BenchMeta::bench("loop", args);
+    let base = match &args.config {
+        Some(p) => config::load_hand(p).map_err(crate::failure::usage)?,
+        None => Hand::from(config::builtin_default()),
+    };
+    if args.emulated_board && base.fingers.len() > 1 {
+        return Err(crate::failure::usage(anyhow!(
+            "--emulated-board runs the servo bridge, which drives one finger so far; the hand has {} (drop --emulated-board to run it on plant-sim)",
+            base.fingers.len()
+        )));
+    }
+    config::check_name(
+        std::path::Path::new("the command line"),
+        "--prefix",
+        &args.prefix,
+    )
+    .map_err(crate::failure::usage)?;
+    let lock = crate::prefix_lock::take(&args.prefix).map_err(crate::failure::usage)?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::timestamp::run_dir("bench-loop"));
+    let machine = machine::describe();
+    println!("{}", machine.line());
+    let settings = settings(&base, args);
     let mut trials = Vec::new();
     let mut max_rates = Vec::new();
     for set in settings {
