@@ -5,39 +5,38 @@
 /// Slack on a grid point (s): a sample at k · period lands on it despite rounding.
 const SLACK: f64 = 1e-9;
 
-/// Keeps the first sample at or after each multiple of 1/rate.
+/// Keeps, of the samples it sees, the first at or after each multiple of 1/rate: a sample is
+/// kept when a grid point lies in (previous sample, this one]. The first sample seen is kept
+/// only on a grid point, so a gateway that attaches in the middle of a run starts on the grid.
 #[derive(Debug, Clone, Copy)]
 pub struct Decimator {
     /// Hz; 0 keeps every sample.
     rate: f64,
-    /// The next grid point to reach (s); None before the first sample.
-    next: Option<f64>,
+    /// The previous sample's time (s); None before the first.
+    previous: Option<f64>,
 }
 
 impl Decimator {
     pub fn new(rate_hz: u32) -> Self {
         Decimator {
             rate: f64::from(rate_hz),
-            next: None,
+            previous: None,
         }
     }
 
-    /// Whether the sample at `t` (s) is kept. Time that goes back by more than a grid step is a
-    /// new run: its first sample is kept.
+    /// Whether the sample at `t` (s) is kept. Time that goes back is a new run.
     pub fn keep(&mut self, t: f64) -> bool {
         if self.rate <= 0.0 {
             return true;
         }
-        let step = 1.0 / self.rate;
-        if let Some(next) = self.next {
-            let restarted = t < next - 2.0 * step;
-            if t + SLACK < next && !restarted {
-                return false;
-            }
-        }
-        let index = ((t + SLACK) * self.rate).floor();
-        self.next = Some((index + 1.0) / self.rate);
-        true
+        let cell = |t: f64| ((t + SLACK) * self.rate).floor();
+        let kept = match self.previous {
+            Some(p) if t >= p => cell(t) > cell(p),
+            // The first sample, or a new run: only on a grid point.
+            _ => (t + SLACK) * self.rate - cell(t) < 2.0 * SLACK * self.rate.max(1.0),
+        };
+        self.previous = Some(t);
+        kept
     }
 }
 
@@ -67,6 +66,12 @@ mod tests {
         // A new run starts at 0 again.
         assert!(d.keep(0.0));
         assert!(!d.keep(0.001));
+        // Attached in the middle of a run: the first sample kept is on the grid.
+        let mut late = Decimator::new(100);
+        assert!(!late.keep(0.303));
+        assert!(!late.keep(0.307));
+        assert!(late.keep(0.310));
+        assert!(!late.keep(0.311));
     }
 
     #[test]

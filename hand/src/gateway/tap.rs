@@ -62,10 +62,15 @@ pub struct Counts {
     pub dropped: u64,
 }
 
+/// Rows of a finger kept until its joints are known (a reference before the first state).
+const EARLY: usize = 64;
+
 /// One finger's subscriptions.
 struct Tap {
     inlets: Inlets,
     joints: Option<usize>,
+    /// Rows that came before the joints were known.
+    early: Vec<Row>,
     decimators: [Decimator; 4],
     mask: u8,
     quiet_since: Option<Instant>,
@@ -132,6 +137,7 @@ impl Taps {
             let tap = Tap {
                 inlets,
                 joints: None,
+                early: Vec::new(),
                 decimators: [Decimator::new(self.rate_hz); 4],
                 mask: 0,
                 quiet_since: None,
@@ -208,15 +214,35 @@ fn time_of(row: &Row) -> f64 {
 }
 
 impl Tap {
-    /// Decimate a row and hand it on (counted as dropped when the ring is full). Rows before
-    /// the finger's joints are known (from its first state or command) are not kept.
+    /// Decimate a row and hand it on (counted as dropped when the ring is full). Rows that
+    /// come before the finger's joints are known (from its first state or command) wait for
+    /// them, up to [`EARLY`] of them.
     fn offer(&mut self, slot: usize, row: Row, c: &mut Counts, out: &mut impl FnMut(Item) -> bool) {
         match &row {
             Row::State(s) => self.joints = Some(s.s.joints as usize),
             Row::Cmd(m) => self.joints = Some(m.c.joints as usize),
             _ => {}
         }
-        let Some(joints) = self.joints else { return };
+        let Some(joints) = self.joints else {
+            if self.early.len() < EARLY {
+                self.early.push(row);
+            }
+            return;
+        };
+        for early in std::mem::take(&mut self.early) {
+            self.keep(slot, joints, early, c, out);
+        }
+        self.keep(slot, joints, row, c, out);
+    }
+
+    fn keep(
+        &mut self,
+        slot: usize,
+        joints: usize,
+        row: Row,
+        c: &mut Counts,
+        out: &mut impl FnMut(Item) -> bool,
+    ) {
         if !self.decimators[stream_index(stream_of(&row))].keep(time_of(&row)) {
             return;
         }

@@ -141,8 +141,8 @@ mod tests {
     #[test]
     fn verbosity_levels() {
         assert_eq!(level(verbosity(0, true)), "warn");
-        assert_eq!(level(verbosity(0, false)), "info");
-        assert_eq!(level(verbosity(1, false)), "debug");
+        assert_eq!(level(verbosity(0, false)), "info,zenoh=warn");
+        assert_eq!(level(verbosity(1, false)), "debug,zenoh=info");
         assert_eq!(level(verbosity(5, false)), "trace");
     }
 }
