@@ -519,3 +519,62 @@ mod tests {
         assert!(matches!(decode(&v).unwrap_err(), WireError::Length { .. }));
     }
 }
+
+#[cfg(test)]
+mod documented {
+    use super::*;
+    use shared::msg::Stamp;
+
+    /// Every column's name and wire type, in order.
+    struct Listed(Vec<String>);
+
+    impl Cols for Listed {
+        fn u64(&mut self, name: Name, _: &mut u64) {
+            self.0.push(format!("{name} u64"));
+        }
+        fn u32(&mut self, name: Name, _: &mut u32) {
+            self.0.push(format!("{name} u64"));
+        }
+        fn seq_or_none(&mut self, name: Name, _: &mut u64) {
+            self.0.push(format!("{name} i64"));
+        }
+        fn f64(&mut self, name: Name, _: &mut f64) {
+            self.0.push(format!("{name} f64"));
+        }
+        fn code(&mut self, name: Name, _: &mut u32, _: fn(u32) -> &'static str) {
+            self.0.push(format!("{name} code"));
+        }
+        fn wire(&self) -> bool {
+            true
+        }
+    }
+
+    /// The code block after the line `<stream>:` in docs/gateway.md.
+    fn block(doc: &str, stream: &str) -> Vec<String> {
+        let head = format!("\n{stream}:\n\n```\n");
+        let start = doc.find(&head).map(|i| i + head.len());
+        let start = start.unwrap_or_else(|| panic!("docs/gateway.md has no {stream} block"));
+        let end = start + doc[start..].find("```").unwrap();
+        doc[start..end].lines().map(str::to_string).collect()
+    }
+
+    #[test]
+    fn the_documented_columns_are_the_wire_columns() {
+        let doc = include_str!("../../../docs/gateway.md");
+        let mut servo = blank_row(Stream::Servo, 2);
+        if let Row::Servo(r) = &mut servo {
+            r.s.channel[..2].copy_from_slice(&[0, 3]);
+            r.stamp = Stamp::default();
+        }
+        for (stream, mut row) in [
+            ("reference", blank_row(Stream::Reference, 2)),
+            ("state", blank_row(Stream::State, 2)),
+            ("command", blank_row(Stream::Command, 2)),
+            ("servo", servo),
+        ] {
+            let mut listed = Listed(Vec::new());
+            walk(&mut row, 2, &mut listed);
+            assert_eq!(listed.0, block(doc, stream), "{stream}");
+        }
+    }
+}
