@@ -33,7 +33,7 @@ pub const BINARIES: [&str; 5] = [
 ];
 
 /// The kit: a path under `/etc` and the file's text.
-const KIT: [(&str, &str); 8] = [
+const KIT: [(&str, &str); 9] = [
     (
         "systemd/system/hand-reference-gen@.service",
         include_str!("../../deploy/systemd/hand-reference-gen@.service"),
@@ -49,6 +49,10 @@ const KIT: [(&str, &str); 8] = [
     (
         "systemd/system/hand-servo-bridge@.service",
         include_str!("../../deploy/systemd/hand-servo-bridge@.service"),
+    ),
+    (
+        "systemd/system/hand-gateway@.service",
+        include_str!("../../deploy/systemd/hand-gateway@.service"),
     ),
     (
         "systemd/system/hand@.target",

@@ -32,6 +32,12 @@ fn the_systemd_units_verify_clean() {
     let target = dir.join("hand@t1.target");
     std::fs::copy(root().join("deploy/systemd/hand@.target"), &target).unwrap();
     units.push(target);
+    let gateway = dir.join("hand-gateway@t1.service");
+    let text = std::fs::read_to_string(root().join("deploy/systemd/hand-gateway@.service"))
+        .unwrap()
+        .replace("/usr/local/bin/hand", bin("hand").to_str().unwrap());
+    std::fs::write(&gateway, text).unwrap();
+    units.push(gateway);
     let o = Command::new("systemd-analyze")
         .args(["verify", "--man=no"])
         .args(&units)
@@ -65,6 +71,27 @@ fn the_units_command_lines_are_accepted_by_the_processes() {
         assert_eq!(o.status.code(), Some(2), "{p}: {err}");
         assert!(err.contains("/nonexistent/t1.toml"), "{p}: {err}");
     }
+}
+
+#[test]
+fn the_gateway_units_command_line_is_accepted_by_hand() {
+    let unit =
+        std::fs::read_to_string(root().join("deploy/systemd/hand-gateway@.service")).unwrap();
+    let line = unit.lines().find(|l| l.starts_with("ExecStart=")).unwrap();
+    // $GATEWAY_ARGS empty, the prefix t1, a rate out of range: bad usage, named, so every
+    // option before it was accepted.
+    let args: Vec<String> = line
+        .split_whitespace()
+        .skip(1)
+        .filter(|a| *a != "$GATEWAY_ARGS")
+        .map(|a| a.replace("%i", "t1"))
+        .chain(["--rate".to_string(), "20000".to_string()])
+        .collect();
+    assert_eq!(args[0], "gateway");
+    let o = Command::new(bin("hand")).args(&args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--rate must be"), "{err}");
 }
 
 #[test]
@@ -106,6 +133,7 @@ fn hand_install_places_the_binaries_and_the_kit() {
         "{unit}"
     );
     for f in [
+        "etc/systemd/system/hand-gateway@.service",
         "etc/systemd/logind.conf.d/10-hand-keep-ipc.conf",
         "etc/security/limits.d/90-hand.conf",
         "etc/udev/rules.d/99-hand-maestro.rules",
