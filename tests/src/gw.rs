@@ -26,9 +26,19 @@ pub fn zenoh_config(dir: &Path, port: u16) -> PathBuf {
     p
 }
 
+/// A started process, killed when dropped (a test that fails leaves nothing running).
+pub struct Running(pub Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// `hand gateway` started with `args`, once it says it republishes; its lines come on the
 /// receiver.
-pub fn gateway(args: &[&str]) -> (Child, mpsc::Receiver<String>) {
+pub fn gateway(args: &[&str]) -> (Running, mpsc::Receiver<String>) {
     let mut child = Command::new(bin("hand"))
         .arg("gateway")
         .args(args)
@@ -59,14 +69,14 @@ pub fn gateway(args: &[&str]) -> (Child, mpsc::Receiver<String>) {
             ),
         }
     }
-    (child, rx)
+    (Running(child), rx)
 }
 
 /// Stop a gateway with SIGINT; its exit status and the lines it printed.
-pub fn stop(mut child: Child, rx: &mpsc::Receiver<String>) -> (bool, String) {
+pub fn stop(mut child: Running, rx: &mpsc::Receiver<String>) -> (bool, String) {
     // SAFETY: kill(2) on our own child's pid.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let status = child.wait().unwrap();
+    unsafe { libc::kill(child.0.id() as i32, libc::SIGINT) };
+    let status = child.0.wait().unwrap();
     std::thread::sleep(Duration::from_millis(100));
     (
         status.success(),

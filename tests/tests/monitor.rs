@@ -29,6 +29,12 @@ fn pty() -> (std::fs::File, OwnedFd) {
         )
     };
     assert_eq!(r, 0, "openpty");
+    // Close-on-exec: a process another test starts meanwhile must not inherit the terminal,
+    // or its master would never see the end of the monitor's output.
+    for fd in [master, slave] {
+        // SAFETY: fcntl on descriptors we own.
+        unsafe { libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC) };
+    }
     // SAFETY: the descriptors are fresh and owned by nobody else.
     unsafe {
         (
@@ -46,14 +52,30 @@ fn text(raw: &str) -> String {
 }
 
 fn wait_for(screen: &Arc<Mutex<String>>, what: &str, guard: Duration) -> bool {
+    wait_for_all(screen, &[what], guard)
+}
+
+/// Whether the terminal shows every one of `what` at once within `guard`.
+fn wait_for_all(screen: &Arc<Mutex<String>>, what: &[&str], guard: Duration) -> bool {
     let start = Instant::now();
     while start.elapsed() < guard {
-        if text(&screen.lock().unwrap()).contains(what) {
+        let now = text(&screen.lock().unwrap());
+        if what.iter().all(|w| now.contains(w)) {
             return true;
         }
         std::thread::sleep(Duration::from_millis(50));
     }
     false
+}
+
+/// A child killed when the test ends, passed or not.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
 
 /// `hand monitor --prefix P --finger F` in a pseudo-terminal: the child, the terminal's master
@@ -265,49 +287,53 @@ fn a_remote_monitor_shows_a_hand_through_its_gateway() {
     let cfg = dir.join("two.toml");
     std::fs::write(
         &cfg,
-        "[[finger]]\npreset = \"thumb\"\n[[finger]]\npreset = \"index\"\n[reference]\nkind = \"sine\"\n[run]\nduration = 8.0\n",
+        "[[finger]]\npreset = \"thumb\"\n[[finger]]\npreset = \"index\"\n[reference]\nkind = \"sine\"\n[run]\nduration = 15.0\n",
     )
     .unwrap();
     let port = free_port();
     let zcfg = zenoh_config(&dir, port);
     let (gw, lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let (mut monitor, mut master, screen, reader) =
+    let (monitor, mut master, screen, reader) =
         start_monitor_with(&["--prefix", &prefix, "--zenoh", &endpoint]);
+    let mut monitor = KillOnDrop(monitor);
     assert!(
-        wait_for(&screen, "over Zenoh from", Duration::from_secs(10)),
+        wait_for(&screen, "[zenoh tcp/", Duration::from_secs(10)),
         "remote monitor did not start: {}",
         text(&screen.lock().unwrap())
     );
-    let mut sim = realtime_sim(&prefix, &cfg, &dir.join("run"));
-    // The hand's fingers come from the gateway's liveliness tokens; the samples update the
-    // panel; Tab moves to the index.
-    for what in ["fingers: [thumb] index", "● controller", "● plant"] {
-        assert!(
-            wait_for(&screen, what, Duration::from_secs(20)),
-            "no {what:?} in {}",
-            text(&screen.lock().unwrap())
-        );
-    }
+    let mut sim = KillOnDrop(realtime_sim(&prefix, &cfg, &dir.join("run")));
+    // The hand's fingers come from the gateway's liveliness tokens, and every process is
+    // alive; Tab moves to the index.
+    let live = ["fingers: [thumb] index", "● controller", "● plant"];
+    assert!(
+        wait_for_all(&screen, &live, Duration::from_secs(20)),
+        "not all of {live:?} in {}",
+        text(&screen.lock().unwrap())
+    );
     master.write_all(b"\t").unwrap();
     assert!(
         wait_for(&screen, "fingers: thumb [index]", Duration::from_secs(10)),
         "Tab did not switch: {}",
         text(&screen.lock().unwrap())
     );
-    assert!(sim.wait().unwrap().success());
+    assert!(sim.0.wait().unwrap().success());
     // The index was followed to the end of the run; then the set stopped and its processes'
     // tokens are gone.
-    for what in [&format!("{prefix}/index"), "t = 8.00", "○ controller"] {
-        assert!(
-            wait_for(&screen, what, Duration::from_secs(10)),
-            "no {what:?} in {}",
-            text(&screen.lock().unwrap())
-        );
-    }
+    let end = [
+        format!("{prefix}/index"),
+        "t = 15.00".into(),
+        "○ controller".into(),
+    ];
+    let end: Vec<&str> = end.iter().map(String::as_str).collect();
+    assert!(
+        wait_for_all(&screen, &end, Duration::from_secs(20)),
+        "not all of {end:?} in {}",
+        text(&screen.lock().unwrap())
+    );
     master.write_all(b"q").unwrap();
     let start = Instant::now();
-    while monitor.try_wait().unwrap().is_none() {
+    while monitor.0.try_wait().unwrap().is_none() {
         assert!(
             start.elapsed() < Duration::from_secs(10),
             "monitor did not quit on q"

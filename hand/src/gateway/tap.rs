@@ -63,7 +63,7 @@ pub struct Counts {
 }
 
 /// Rows of a finger kept until its joints are known (a reference before the first state).
-const EARLY: usize = 64;
+const EARLY: usize = 4 * RECORD_BUFFER;
 
 /// One finger's subscriptions.
 struct Tap {

@@ -94,7 +94,7 @@ impl Source for Zenoh {
     }
 
     fn via(&self) -> String {
-        format!("   over Zenoh from {}", self.endpoint)
+        format!(" [zenoh {}]", self.endpoint)
     }
 }
 
