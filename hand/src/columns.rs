@@ -6,6 +6,9 @@
 //! fills them.
 
 use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
+use crate::run_files::Record;
+use shared::ipc::Stream;
+use shared::model::MAX_JOINTS;
 
 /// A column's name: fixed, per joint (`z1 … zn`), or per servo channel (`ch<c>_us`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -154,5 +157,52 @@ pub fn servo(r: &mut ServoRow, c: &mut impl Cols) {
     }
     for i in 0..used {
         c.f64(Name::Channel(s.channel[i]), &mut s.pulse_us[i]);
+    }
+}
+
+/// An empty row of `stream` with room for `count` joints or channels.
+pub fn blank(stream: Stream, count: usize) -> Record {
+    let (stamp, received_ns) = (Default::default(), 0);
+    match stream {
+        Stream::Reference => Record::Ref(RefRow {
+            stamp,
+            received_ns,
+            k: 0,
+            t: 0.0,
+            scheduled_ns: 0,
+            deadline_misses: 0,
+            z: [0.0; MAX_JOINTS],
+            zd: [0.0; MAX_JOINTS],
+            zdd: [0.0; MAX_JOINTS],
+        }),
+        Stream::State => Record::State(StateRow {
+            stamp,
+            received_ns,
+            s: shared::msg::blank(),
+        }),
+        Stream::Command => Record::Cmd(CmdRow {
+            stamp,
+            received_ns,
+            c: shared::msg::blank(),
+        }),
+        Stream::Servo => {
+            let mut s: shared::msg::ServoSample = shared::msg::blank();
+            s.channels = count as u32;
+            Record::Servo(ServoRow {
+                stamp,
+                received_ns,
+                s,
+            })
+        }
+    }
+}
+
+/// Walk the row's columns (`n` joints; a servo row knows its channels).
+pub fn walk(row: &mut Record, n: usize, c: &mut impl Cols) {
+    match row {
+        Record::Ref(r) => reference(r, n, c),
+        Record::State(r) => state(r, n, c),
+        Record::Cmd(r) => command(r, n, c),
+        Record::Servo(r) => servo(r, c),
     }
 }

@@ -65,6 +65,18 @@ fn first_state(bus: &Bus, wait: f64) -> Result<usize, Failure> {
     }
 }
 
+/// The recording's directory (`--out`, or runs/<name>-<UTC time>/), created.
+pub fn out_dir(args: &RecordArgs, name: &str) -> Result<PathBuf, Failure> {
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::timestamp::run_dir(name));
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating the output directory {}", out.display()))
+        .map_err(runtime)?;
+    Ok(out)
+}
+
 /// Check the names and the wait of `hand record`.
 pub fn check(args: &RecordArgs) -> Result<(), Failure> {
     let origin = Path::new("the command line");
@@ -94,13 +106,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     install_handler()?;
     let joints = first_state(&bus, args.wait)?;
     let name = format!("record-{}", args.prefix);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(&name));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating the output directory {}", out.display()))
-        .map_err(runtime)?;
+    let out = crate::record_cmd::out_dir(&args, &name)?;
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
     let mut recorder = Recorder::attach(&bus, &out, joints).map_err(runtime)?;

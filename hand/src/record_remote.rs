@@ -7,7 +7,7 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use shared::ipc::Bus;
 
 use crate::failure::{runtime, usage, Failure};
@@ -54,13 +54,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     let (joints, pending) = first(&mut set, args.wait, &what)?;
     let rate = pending.first().map_or(0, |s| s.head.rate_hz);
     let name = format!("record-{}", args.prefix);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(&name));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating the output directory {}", out.display()))
-        .map_err(runtime)?;
+    let out = crate::record_cmd::out_dir(&args, &name)?;
     let bus = Bus {
         prefix: args.prefix.clone(),
         finger: args.finger.clone(),

@@ -9,6 +9,8 @@ use shared::model::MAX_JOINTS;
 
 use crate::columns::{self, Cols, Name};
 use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
+use crate::run_files::Record;
+use shared::ipc::Stream;
 
 /// Append every value as a field (shortest round-trip decimal floats).
 pub fn floats(rec: &mut StringRecord, v: &[f64]) {
@@ -104,24 +106,16 @@ fn line_of(walk: impl FnOnce(&mut Line)) -> StringRecord {
     l.rec
 }
 
-/// A row of zeros, for the headers.
-fn zero_ref() -> RefRow {
-    RefRow {
-        stamp: Default::default(),
-        received_ns: 0,
-        k: 0,
-        t: 0.0,
-        scheduled_ns: 0,
-        deadline_misses: 0,
-        z: [0.0; MAX_JOINTS],
-        zd: [0.0; MAX_JOINTS],
-        zdd: [0.0; MAX_JOINTS],
-    }
+/// The header of `stream` with `n` joints, from a blank row (`fix` sets it up first).
+fn header_for(stream: Stream, n: usize, fix: impl FnOnce(&mut Record)) -> StringRecord {
+    let mut row = columns::blank(stream, n);
+    fix(&mut row);
+    header_of(|h| columns::walk(&mut row, n, h))
 }
 
 /// `reference.csv`: z(t_k) with its rates, the schedule and the generator's misses.
 pub fn reference_header(n: usize) -> StringRecord {
-    header_of(|h| columns::reference(&mut zero_ref(), n, h))
+    header_for(Stream::Reference, n, |_| {})
 }
 
 pub fn reference_line(r: &RefRow, n: usize) -> StringRecord {
@@ -131,12 +125,7 @@ pub fn reference_line(r: &RefRow, n: usize) -> StringRecord {
 /// `state.csv`: x(t_k), where it comes from (`simulated`, `estimated`, `measured`) and what
 /// command it answers (-1 for x(0) and a state sent again).
 pub fn state_header(n: usize) -> StringRecord {
-    let mut row = StateRow {
-        stamp: Default::default(),
-        received_ns: 0,
-        s: shared::msg::blank(),
-    };
-    header_of(|h| columns::state(&mut row, n, h))
+    header_for(Stream::State, n, |_| {})
 }
 
 pub fn state_line(r: &StateRow, n: usize) -> StringRecord {
@@ -145,12 +134,7 @@ pub fn state_line(r: &StateRow, n: usize) -> StringRecord {
 
 /// `command.csv`: the torques with what they answer and the step's diagnostics.
 pub fn command_header(n: usize) -> StringRecord {
-    let mut row = CmdRow {
-        stamp: Default::default(),
-        received_ns: 0,
-        c: shared::msg::blank(),
-    };
-    header_of(|h| columns::command(&mut row, n, h))
+    header_for(Stream::Command, n, |_| {})
 }
 
 pub fn command_line(r: &CmdRow, n: usize) -> StringRecord {
@@ -159,15 +143,12 @@ pub fn command_line(r: &CmdRow, n: usize) -> StringRecord {
 
 /// `servo.csv`: one row per frame the bridge wrote, with the pulse of every channel.
 pub fn servo_header(channels: &[u32]) -> StringRecord {
-    let mut row = ServoRow {
-        stamp: Default::default(),
-        received_ns: 0,
-        s: shared::msg::blank(),
-    };
     let used = channels.len().min(shared::msg::MAX_CHANNELS);
-    row.s.channels = used as u32;
-    row.s.channel[..used].copy_from_slice(&channels[..used]);
-    header_of(|h| columns::servo(&mut row, h))
+    header_for(Stream::Servo, used, |row| {
+        if let Record::Servo(r) = row {
+            r.s.channel[..used].copy_from_slice(&channels[..used]);
+        }
+    })
 }
 
 pub fn servo_line(r: &ServoRow) -> StringRecord {

@@ -23,7 +23,6 @@ use shared::model::MAX_JOINTS;
 use shared::msg::MAX_CHANNELS;
 
 use crate::columns::{self, Cols, Name};
-use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
 pub use crate::run_files::Record as Row;
 
 pub const MAGIC: [u8; 4] = *b"hand";
@@ -78,16 +77,6 @@ pub fn stream_of(row: &Row) -> Stream {
     }
 }
 
-/// Walk the row's columns (`n` joints; a servo row knows its channels).
-fn walk(row: &mut Row, n: usize, c: &mut impl Cols) {
-    match row {
-        Row::Ref(r) => columns::reference(r, n, c),
-        Row::State(r) => columns::state(r, n, c),
-        Row::Cmd(r) => columns::command(r, n, c),
-        Row::Servo(r) => columns::servo(r, c),
-    }
-}
-
 /// The header's count: joints, or a frame's channels.
 fn count_of(row: &Row, joints: usize) -> usize {
     match row {
@@ -133,7 +122,7 @@ pub fn encode(row: &Row, joints: usize, rate_hz: u32, sent_before: u64, out: &mu
     out.extend_from_slice(&0u32.to_le_bytes());
     out.extend_from_slice(&sent_before.to_le_bytes());
     let mut r = *row;
-    walk(&mut r, joints, &mut Bytes(out));
+    columns::walk(&mut r, joints, &mut Bytes(out));
 }
 
 /// Columns as a JSON object keyed by the CSV names.
@@ -169,7 +158,7 @@ pub fn encode_json(row: &Row, joints: usize, rate_hz: u32, sent_before: u64) -> 
     j.0.insert("rate_hz".into(), Value::from(rate_hz));
     j.0.insert("sent_before".into(), Value::from(sent_before));
     let mut r = *row;
-    walk(&mut r, joints, &mut j);
+    columns::walk(&mut r, joints, &mut j);
     serde_json::to_vec(&Value::Object(j.0)).unwrap_or_default()
 }
 
@@ -209,43 +198,6 @@ impl Cols for Reader<'_> {
     }
     fn wire(&self) -> bool {
         true
-    }
-}
-
-/// An empty row of `stream` with room for `count` joints or channels.
-fn blank_row(stream: Stream, count: usize) -> Row {
-    let (stamp, received_ns) = (Default::default(), 0);
-    match stream {
-        Stream::Reference => Row::Ref(RefRow {
-            stamp,
-            received_ns,
-            k: 0,
-            t: 0.0,
-            scheduled_ns: 0,
-            deadline_misses: 0,
-            z: [0.0; MAX_JOINTS],
-            zd: [0.0; MAX_JOINTS],
-            zdd: [0.0; MAX_JOINTS],
-        }),
-        Stream::State => Row::State(StateRow {
-            stamp,
-            received_ns,
-            s: shared::msg::blank(),
-        }),
-        Stream::Command => Row::Cmd(CmdRow {
-            stamp,
-            received_ns,
-            c: shared::msg::blank(),
-        }),
-        Stream::Servo => {
-            let mut s: shared::msg::ServoSample = shared::msg::blank();
-            s.channels = count as u32;
-            Row::Servo(ServoRow {
-                stamp,
-                received_ns,
-                s,
-            })
-        }
     }
 }
 
@@ -289,7 +241,7 @@ pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
         rate_hz: le(8, 12) as u32,
         sent_before: le(16, 24),
     };
-    let mut row = blank_row(stream, count);
+    let mut row = columns::blank(stream, count);
     let want = HEADER + 8 * columns_of(&mut row, count);
     if bytes.len() != want {
         return Err(WireError::Length {
@@ -297,7 +249,7 @@ pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
             want,
         });
     }
-    walk(&mut row, count, &mut Reader { bytes, at: HEADER });
+    columns::walk(&mut row, count, &mut Reader { bytes, at: HEADER });
     set_joints(&mut row, count);
     Ok((head, row))
 }
@@ -306,7 +258,7 @@ pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
 fn columns_of(row: &mut Row, count: usize) -> usize {
     let mut b = Vec::new();
     let mut r = *row;
-    walk(&mut r, count, &mut Bytes(&mut b));
+    columns::walk(&mut r, count, &mut Bytes(&mut b));
     b.len() / 8
 }
 
@@ -321,6 +273,7 @@ fn set_joints(row: &mut Row, n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
     use crate::stream_csv;
     use shared::msg::{CommandFlags, OutputState, Source, Stamp};
 
@@ -561,19 +514,19 @@ mod documented {
     #[test]
     fn the_documented_columns_are_the_wire_columns() {
         let doc = include_str!("../../../docs/gateway.md");
-        let mut servo = blank_row(Stream::Servo, 2);
+        let mut servo = columns::blank(Stream::Servo, 2);
         if let Row::Servo(r) = &mut servo {
             r.s.channel[..2].copy_from_slice(&[0, 3]);
             r.stamp = Stamp::default();
         }
         for (stream, mut row) in [
-            ("reference", blank_row(Stream::Reference, 2)),
-            ("state", blank_row(Stream::State, 2)),
-            ("command", blank_row(Stream::Command, 2)),
+            ("reference", columns::blank(Stream::Reference, 2)),
+            ("state", columns::blank(Stream::State, 2)),
+            ("command", columns::blank(Stream::Command, 2)),
             ("servo", servo),
         ] {
             let mut listed = Listed(Vec::new());
-            walk(&mut row, 2, &mut listed);
+            columns::walk(&mut row, 2, &mut listed);
             assert_eq!(listed.0, block(doc, stream), "{stream}");
         }
     }
