@@ -110,6 +110,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Validate { config } => {
             let hand = shared::config::load_hand(&config).map_err(usage)?;
             println!("{}: valid", config.display());
+            for w in &hand.warnings {
+                eprintln!("hand: warning: {}: {w}", config.display());
+            }
             for cfg in &hand.fingers {
                 println!("{}", crate::sim_cmd::describe_config(cfg));
             }

@@ -1,6 +1,7 @@
 //! The `hand` operator CLI: validate, sim, run, bench, plot, monitor.
 
 pub mod bench;
+pub mod bridge_watch;
 pub mod cli;
 pub mod columns;
 pub mod compare;

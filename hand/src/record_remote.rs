@@ -31,12 +31,18 @@ fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<Remot
             }
         }
         if interrupted() || start.elapsed().as_secs_f64() > wait {
-            let why = set.first_error.clone().map_or(String::new(), |e| {
+            let mut why = set.first_error.clone().map_or(String::new(), |e| {
                 format!(
                     " ({} messages did not decode; the first: {e})",
                     set.undecodable
                 )
             });
+            if let Some(r) = &set.first_rejection {
+                why += &format!(
+                    " ({} samples refused as untrusted; the first: {r})",
+                    set.rejected
+                );
+            }
             return Err(runtime(anyhow!(
                 "no sample of {what} came over Zenoh (waited {wait} s){why}: is `hand gateway --prefix` running on the set's box, with the set started?"
             )));
@@ -91,7 +97,14 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
         zenoh: endpoint,
         decimation_hz: rate,
         undecodable: set.undecodable,
+        rejected: set.rejected,
     });
+    if let Some(why) = &set.first_rejection {
+        eprintln!(
+            "warning: {} samples were refused as untrusted and not recorded; the first: {why}",
+            set.rejected
+        );
+    }
     crate::record_cmd::conclude(&out, &report, stopped)
 }
 

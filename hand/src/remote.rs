@@ -63,6 +63,13 @@ pub struct RemoteSet {
     /// Messages that were not samples of the documented layout, and why the first was not.
     pub undecodable: u64,
     pub first_error: Option<String>,
+    /// Samples refused as untrusted (no gateway alive, a value that is not finite, a message
+    /// out of the gateway's sequence on its key), and why the first was.
+    pub rejected: u64,
+    pub first_rejection: Option<String>,
+    /// Per key, the `sent_before` of the last sample taken.
+    last_sent: std::collections::HashMap<String, u64>,
+    waited_for_gateway: bool,
 }
 
 impl RemoteSet {
@@ -96,11 +103,17 @@ impl RemoteSet {
             tokens: BTreeSet::new(),
             undecodable: 0,
             first_error: None,
+            rejected: 0,
+            first_rejection: None,
+            last_sent: std::collections::HashMap::new(),
+            waited_for_gateway: false,
         })
     }
 
     /// The next sample (waiting up to `timeout`); the gateway's status and anything that does
-    /// not decode are passed over (counted).
+    /// not decode are passed over (counted), and so is anything untrusted (see
+    /// [`rejected`](Self::rejected)): a sample is taken only while the gateway's token is
+    /// alive, with finite values, and later in the gateway's sequence on its key than the last.
     pub fn next(&mut self, timeout: Duration) -> Option<Remote> {
         self.update_alive();
         let mut wait = timeout;
@@ -112,12 +125,43 @@ impl RemoteSet {
                 continue;
             };
             match wire::decode(&sample.payload().to_bytes()) {
-                Ok((head, row)) => return Some(Remote { finger, head, row }),
+                Ok((head, row)) => match self.trusted(&key, &head) {
+                    Ok(()) => return Some(Remote { finger, head, row }),
+                    Err(why) => self.reject(format!("{key}: {why}")),
+                },
+                Err(e @ wire::WireError::NonFinite(_)) => self.reject(format!("{key}: {e}")),
                 Err(e) => {
                     self.undecodable += 1;
                     self.first_error
                         .get_or_insert_with(|| format!("{key}: {e}"));
                 }
+            }
+        }
+    }
+
+    fn reject(&mut self, why: String) {
+        self.rejected += 1;
+        self.first_rejection.get_or_insert(why);
+    }
+
+    /// Whether a decoded sample can be taken: the gateway is alive and the sample comes after
+    /// the last one taken on its key (a replay or a second publisher is out of sequence).
+    fn trusted(&mut self, key: &str, head: &Head) -> Result<(), String> {
+        if !self.gateway_alive() && !self.await_first_gateway() {
+            return Err("no gateway is alive on this prefix".into());
+        }
+        match self.last_sent.get_mut(key) {
+            Some(last) if head.sent_before <= *last => Err(format!(
+                "out of the gateway's sequence ({} after {last})",
+                head.sent_before
+            )),
+            Some(last) => {
+                *last = head.sent_before;
+                Ok(())
+            }
+            None => {
+                self.last_sent.insert(key.to_string(), head.sent_before);
+                Ok(())
             }
         }
     }
@@ -131,6 +175,22 @@ impl RemoteSet {
                 SampleKind::Delete => self.tokens.remove(&key),
             };
         }
+    }
+
+    /// Once, before any gateway has been seen: wait up to 200 ms for its token (a sample can
+    /// overtake the token's announcement at start). Whether it is alive.
+    fn await_first_gateway(&mut self) -> bool {
+        if std::mem::replace(&mut self.waited_for_gateway, true) {
+            return false;
+        }
+        let start = std::time::Instant::now();
+        while start.elapsed() < Duration::from_millis(200) {
+            if self.gateway_alive() {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        false
     }
 
     /// Whether the gateway's own token is alive.

@@ -122,6 +122,9 @@ fn board_view(hand: &config::Hand) -> config::Config {
 
 pub fn run(args: RunArgs) -> Result<(), Failure> {
     let mut hand = config::load_hand(&args.config).map_err(usage)?;
+    for w in &hand.warnings {
+        eprintln!("hand: warning: {}: {w}", args.config.display());
+    }
     if args.mode == Mode::Lockstep && !args.emulated_board {
         return Err(usage(anyhow!(
             "--mode lockstep is for the emulated board only: real servos run on the clock"
@@ -308,7 +311,13 @@ pub struct EmulateArgs {
 
 /// `hand emulate-board`: an emulated board until Ctrl-C or SIGTERM.
 pub fn emulate(a: EmulateArgs) -> Result<(), Failure> {
-    let b = EmulatedBoard::start(a.board, &a.link).map_err(runtime)?;
+    let b = EmulatedBoard::start(a.board, &a.link).map_err(|e| match e.kind() {
+        std::io::ErrorKind::AlreadyExists => usage(anyhow!("--link: {e}")),
+        _ => runtime(anyhow!(
+            "starting the emulated board on {}: {e}",
+            a.link.display()
+        )),
+    })?;
     crate::sim_cmd::install_handler()?;
     println!("emulated {:?} board on {}", a.board, a.link.display());
     let _ = std::io::stdout().flush();

@@ -11,6 +11,7 @@ use shared::config::{Config, ConfigFile, Hand};
 use shared::ipc::Bus;
 use shared::process::{ProcArgs, ProcessKind};
 
+use crate::bridge_watch;
 use crate::failure::{runtime, usage, Failure};
 use crate::memory::MemoryWatch;
 use crate::prefix_lock::PrefixLock;
@@ -33,6 +34,8 @@ enum End {
     /// A child ended and was not restarted (why not, when the policy would restart).
     ChildDied(Member, ExitStatus, String),
     Stalled(f64),
+    /// No frame from the servo bridge for this long (s): killed, the safe frame written.
+    BridgeHung(f64),
 }
 
 /// Run the process set of `hand` with plant-sim, record into `out`, print the reports and
@@ -134,27 +137,14 @@ pub fn processes_with(
         memory: &mut memory,
         restarts: &mut restarts,
         port: plant_port.as_deref(),
+        bridge_started_ns: 0,
     };
     let end = watch(hand, &mut recorders, &mut watched)?;
-    // Take what is still in flight, then stop the set.
-    let _ = poll_all(&mut recorders, Duration::ZERO);
+    // The memory while every child is still there, then the set stopped.
     let memory = memory.finish();
-    let last_words = match &end {
-        End::ChildDied(name, _, _) => set.last_words(name),
-        _ => Vec::new(),
-    };
-    let statuses = set.stop(Duration::from_millis(700));
+    let (statuses, last_words) =
+        stop_set(hand, &end, &mut set, &mut recorders, plant_port.as_deref());
     let wall = started.elapsed().as_secs_f64();
-    if let Some(port) = &plant_port {
-        let bridge_failed = statuses
-            .iter()
-            .any(|(k, s)| k.kind == ProcessKind::ServoBridge && !s.success());
-        if bridge_failed {
-            safe_on_the_wire(hand, port);
-        }
-    }
-    // What the set published on its way out (the bridge's safe frame).
-    let _ = poll_all(&mut recorders, Duration::ZERO);
     // A child that was killed leaves its node behind; reclaim it.
     if let Ok((node, _)) = shared::ipc::named_node("hand-cleanup") {
         let _ = node.try_cleanup_dead_nodes();
@@ -167,7 +157,51 @@ pub fn processes_with(
         restarts: restarts.records,
     };
     let reports = record(hand, out, &mut recorders, extra)?;
-    conclude(end, reports, &statuses, &last_words, &mut set)
+    let max_untracked = cfg.servo.max_untracked;
+    conclude(
+        end,
+        reports,
+        &statuses,
+        &last_words,
+        &mut set,
+        max_untracked,
+    )
+}
+
+/// Stop the set after its watch ended: a hung bridge killed at once and the board made safe,
+/// the samples in flight taken, every child stopped, a bridge that died made safe from here,
+/// and what the set published on its way out taken. Each child's status, and the last words
+/// of the child whose death ended the run.
+fn stop_set(
+    hand: &Hand,
+    end: &End,
+    set: &mut ProcessSet,
+    recorders: &mut [Recorder],
+    port: Option<&str>,
+) -> (Vec<(Member, ExitStatus)>, Vec<String>) {
+    let hung = matches!(end, End::BridgeHung(_));
+    if let (true, Some(port)) = (hung, port) {
+        // Killed at once (a stopped process takes no SIGTERM), then the board made safe.
+        set.kill(&Member::of(ProcessKind::ServoBridge));
+        bridge_watch::safe_on_the_wire(hand, port);
+    }
+    let _ = poll_all(recorders, Duration::ZERO);
+    let last_words = match end {
+        End::ChildDied(name, _, _) => set.last_words(name),
+        _ => Vec::new(),
+    };
+    let statuses = set.stop(Duration::from_millis(700));
+    if let Some(port) = port {
+        let bridge_failed = statuses
+            .iter()
+            .any(|(k, s)| k.kind == ProcessKind::ServoBridge && !s.success());
+        if bridge_failed && !hung {
+            bridge_watch::safe_on_the_wire(hand, port);
+        }
+    }
+    // What the set published on its way out (the bridge's safe frame).
+    let _ = poll_all(recorders, Duration::ZERO);
+    (statuses, last_words)
 }
 
 /// A recorder per finger, each writing into its finger's directory.
@@ -201,33 +235,6 @@ fn poll_all(recorders: &mut [Recorder], timeout: Duration) -> anyhow::Result<()>
     result
 }
 
-/// The bridge died without the last word: write the safe frame (release or park) to its board
-/// from here, and say so.
-fn safe_on_the_wire(hand: &Hand, port: &str) {
-    let mut pulses = Vec::new();
-    for cfg in &hand.fingers {
-        let mut own = Vec::with_capacity(cfg.servo.channels.len());
-        let none = vec![None; cfg.servo.channels.len()];
-        servo_bridge::failsafe::safe_pulses(
-            cfg,
-            &none,
-            servo_bridge::failsafe::Output::Silent,
-            &mut own,
-        );
-        pulses.extend(own);
-    }
-    let cfg = &hand.fingers[0];
-    let frame_ms = (1e3 / cfg.servo.frame_rate).round() as u32;
-    let written = servo_bridge::board::Board::open(cfg.servo.board, port, cfg.servo.baud)
-        .map(|b| b.with_multiple_targets(cfg.servo.multiple_targets))
-        .map_err(|e| e.to_string())
-        .and_then(|mut b| b.write_frame(&pulses, frame_ms).map_err(|e| e.to_string()));
-    match written {
-        Ok(()) => eprintln!("hand: the servo bridge died; wrote the safe frame to {port} ({} channels)", pulses.len()),
-        Err(e) => eprintln!("hand: error: the servo bridge died and the safe frame could not be written to {port}: {e}; the board's own serial timeout is the last safeguard (README, The servo bridge)"),
-    }
-}
-
 /// Write the configuration as used next to the run.
 fn write_config(source: &ConfigFile, out: &Path) -> Result<std::path::PathBuf, Failure> {
     std::fs::create_dir_all(out)
@@ -254,6 +261,8 @@ struct Watched<'a> {
     restarts: &'a mut Restarts,
     /// The bridge's serial port (runs with the servo bridge).
     port: Option<&'a str>,
+    /// When the bridge was last (re)started (CLOCK_MONOTONIC ns).
+    bridge_started_ns: u64,
 }
 
 /// A child ended: restart it (the bridge's outputs made safe first) or end the run.
@@ -271,9 +280,12 @@ fn ended(
                 describe(&status)
             );
             if let (ProcessKind::ServoBridge, Some(port)) = (name.kind, w.port) {
-                safe_on_the_wire(w.hand, port);
+                bridge_watch::safe_on_the_wire(w.hand, port);
             }
             let pid = w.set.restart(&name).map_err(runtime)?;
+            if name.kind == ProcessKind::ServoBridge {
+                w.bridge_started_ns = shared::clock::monotonic_ns();
+            }
             w.restarts.record(&name, &status, at_s, pid);
             Ok(None)
         }
@@ -339,6 +351,12 @@ fn watch(hand: &Hand, recorders: &mut [Recorder], w: &mut Watched) -> Result<End
             let i = finger.and_then(|f| hand.fingers.iter().position(|c| c.finger_name == f));
             recorders[i.unwrap_or(0)].last_published(s)
         });
+        if let Some(gap) = w
+            .port
+            .and_then(|_| bridge_watch::silent(hand, recorders, w.bridge_started_ns))
+        {
+            break End::BridgeHung(gap);
+        }
         if last_activity.elapsed().as_secs_f64() > stall_after {
             break End::Stalled(last_activity.elapsed().as_secs_f64());
         }
@@ -425,6 +443,7 @@ fn conclude(
     statuses: &[(Member, ExitStatus)],
     last_words: &[String],
     set: &mut ProcessSet,
+    max_untracked: f64,
 ) -> Result<Vec<Report>, Failure> {
     match end {
         End::Complete => {
@@ -446,7 +465,7 @@ fn conclude(
                     )
                 })
                 .collect();
-            let mut problems = Vec::new();
+            let mut problems = bridge_watch::untracked(&reports, max_untracked);
             if failed > 0 {
                 problems.push(format!("{failed} controller steps failed"));
             }
@@ -489,6 +508,11 @@ fn conclude(
         }
         End::Stalled(s) => Err(runtime(anyhow!(
             "the run stalled: no sample for {s:.1} s; stopped the process set"
+        ))),
+        End::BridgeHung(s) => Err(runtime(anyhow!(
+            "the servo bridge wrote no frame for {:.0} ms (servo.watchdog): hand killed it, \
+             wrote the safe frame to the board itself and stopped the set",
+            s * 1e3
         ))),
     }
 }

@@ -140,6 +140,9 @@ pub struct RemoteInfo {
     pub decimation_hz: u32,
     /// Messages that were not samples of the gateway's binary layout.
     pub undecodable: u64,
+    /// Samples refused as untrusted (no gateway alive, a value not finite, out of the
+    /// gateway's sequence): never recorded.
+    pub rejected: u64,
 }
 
 /// How long the servo outputs tracked, held and were safe, from the frames the bridge wrote
@@ -152,17 +155,36 @@ pub struct OutputTimes {
     pub frames: usize,
     /// Frames with no write stamps: the port was down, or a newer frame superseded them.
     pub frames_not_written: usize,
+    /// Time between the first and the last frame in which the bridge wrote no frame at all
+    /// (a hung or restarting bridge), s.
+    pub silent_s: f64,
+    /// From the first frame to the last, the time the board was not driven by tracking frames
+    /// that were written: held, released or parked, not written, or silent (s).
+    pub untracked_s: f64,
+    /// `untracked_s` as a share of that span (0 to 1); above `servo.max_untracked` the run
+    /// fails.
+    pub untracked_share: f64,
 }
 
 impl OutputTimes {
     pub fn of(c: &crate::recorder::OutputCounts, frame_rate: f64) -> Self {
         let period = 1.0 / frame_rate;
+        let span = match c.frames {
+            0 => 0.0,
+            _ => c.last_ns.saturating_sub(c.first_ns) as f64 * 1e-9 + period,
+        };
+        let covered = c.frames as f64 * period;
+        let tracked = c.track.saturating_sub(c.track_not_written) as f64 * period;
+        let untracked = (span - tracked).max(0.0);
         OutputTimes {
             track_s: c.track as f64 * period,
             hold_s: c.hold as f64 * period,
             safe_s: c.safe as f64 * period,
             frames: c.frames as usize,
             frames_not_written: c.not_written as usize,
+            silent_s: (span - covered).max(0.0),
+            untracked_s: untracked,
+            untracked_share: if span > 0.0 { untracked / span } else { 0.0 },
         }
     }
 }
@@ -241,8 +263,9 @@ impl Report {
         }
         if let Some(o) = &self.servo_outputs {
             println!(
-                "servo outputs: track {:.2} s, hold {:.2} s, safe {:.2} s over {} frames; {} frames not written (port down or superseded)",
-                o.track_s, o.hold_s, o.safe_s, o.frames, o.frames_not_written
+                "servo outputs: track {:.2} s, hold {:.2} s, safe {:.2} s over {} frames; {} frames not written (port down or superseded), {:.2} s with no frame; not tracking {:.2} s ({:.1} %)",
+                o.track_s, o.hold_s, o.safe_s, o.frames, o.frames_not_written, o.silent_s,
+                o.untracked_s, 100.0 * o.untracked_share
             );
         }
         for r in &self.restarts {

@@ -189,6 +189,17 @@ impl ProcessSet {
         None
     }
 
+    /// SIGKILL a running child (one that hangs, or is stopped) and reap it; its status.
+    pub fn kill(&mut self, name: &Member) -> Option<ExitStatus> {
+        let c = self
+            .children
+            .iter_mut()
+            .find(|c| c.name == *name && c.status.is_none())?;
+        let _ = c.child.kill();
+        c.status = c.child.wait().ok();
+        c.status
+    }
+
     /// The last lines a child wrote to its standard error (waits briefly for its reader).
     pub fn last_words(&mut self, name: &Member) -> Vec<String> {
         for c in &mut self.children {

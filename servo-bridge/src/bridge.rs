@@ -26,6 +26,11 @@ pub enum Commanded {
 /// The outputs changed state: from, to, and how long it had been without a command (ns).
 pub type Change = (Output, Output, u64);
 
+/// How fast (µs/s) a channel without a `rate_limit` moves back to the twin's pulse when the
+/// outputs track again after a hold or a release (about 105°/s on a Futaba S3114: 600 µs,
+/// 60°, in 0.57 s). A channel with a `rate_limit` re-engages at that rate.
+pub const REENGAGE_RATE: f64 = 1050.0;
+
 /// The bridge of one configuration.
 pub struct Bridge<'c> {
     cfg: &'c Config,
@@ -36,6 +41,9 @@ pub struct Bridge<'c> {
     source: Source,
     failsafe: FailSafe,
     limiters: Vec<RateLimiter>,
+    /// Channels moving back to the twin's pulse after a hold or a release (rate-limited at
+    /// their `rate_limit`, else [`REENGAGE_RATE`], until they reach it).
+    reengaging: Vec<bool>,
     last_safe: Vec<Option<f64>>,
     pulses: Vec<(u8, f64)>,
     frame_index: u64,
@@ -69,6 +77,7 @@ impl<'c> Bridge<'c> {
             source: Source::ESTIMATED,
             failsafe: FailSafe::new(cfg),
             limiters: vec![RateLimiter::default(); channels],
+            reengaging: vec![false; channels],
             last_safe: vec![None; channels],
             pulses: Vec::with_capacity(channels),
             frame_index: 0,
@@ -149,12 +158,37 @@ impl<'c> Bridge<'c> {
         let quiet = now_ns.saturating_sub(self.last_cmd_ns);
         let (output, before) = self.failsafe.update(quiet);
         self.pulses.clear();
+        if output == Output::Track && before.is_some() {
+            self.reengage(before == Some(Output::Silent));
+        }
         if output == Output::Track {
             self.track_pulses();
         } else {
             safe_pulses(self.cfg, &self.last_safe, output, &mut self.pulses);
         }
         Some((self.make_frame(output), before.map(|b| (b, output, quiet))))
+    }
+
+    /// The outputs track again: every channel moves from where it is (the last pulse written;
+    /// its neutral after a release or park, where the horn's position is not known) to the
+    /// twin's pulse at its rate limit, never in one step.
+    fn reengage(&mut self, after_silence: bool) {
+        for ((c, lim), (safe, r)) in self
+            .cfg
+            .servo
+            .channels
+            .iter()
+            .zip(&mut self.limiters)
+            .zip(self.last_safe.iter().copied().zip(&mut self.reengaging))
+        {
+            let from = if after_silence {
+                c.neutral
+            } else {
+                safe.unwrap_or(c.neutral)
+            };
+            *lim = RateLimiter::at(from);
+            *r = true;
+        }
     }
 
     /// The safe frame every way out ends with (released or parked).
@@ -171,17 +205,19 @@ impl<'c> Bridge<'c> {
         let mut q = [0.0; MAX_JOINTS];
         q[..n].copy_from_slice(&self.twin.q[..n]);
         let dt = self.frame_ns as f64 / 1e9;
-        for ((c, lim), safe) in self
+        for ((c, lim), (safe, r)) in self
             .cfg
             .servo
             .channels
             .iter()
             .zip(&mut self.limiters)
-            .zip(&mut self.last_safe)
+            .zip(self.last_safe.iter_mut().zip(&mut self.reengaging))
         {
             match pulse(c, &q[..n]) {
-                Some(p) => {
-                    let p = lim.step(p, dt, c.rate_limit);
+                Some(target) => {
+                    let limit = c.rate_limit.or(r.then_some(REENGAGE_RATE));
+                    let p = lim.step(target, dt, limit);
+                    *r &= p != target;
                     *safe = Some(p);
                     self.pulses.push((c.channel, p));
                 }

@@ -96,8 +96,8 @@ impl EmulatedBoard {
         let log = Arc::new(Mutex::new(BoardLog::default()));
         let stop = Arc::new(AtomicBool::new(false));
         let online = Arc::new(AtomicBool::new(true));
+        claim_link(link)?;
         let (master, slave_path, slave) = openpty()?;
-        let _ = std::fs::remove_file(link);
         std::os::unix::fs::symlink(&slave_path, link)?;
         let (log2, stop2, online2, link2) = (
             log.clone(),
@@ -133,7 +133,43 @@ impl Drop for EmulatedBoard {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
-        let _ = std::fs::remove_file(&self.link);
+        release_link(&self.link);
+    }
+}
+
+/// Whether `target` is a pseudo-terminal's path (what the board's links point at).
+fn is_pty_path(target: &Path) -> bool {
+    target.starts_with("/dev/pts/")
+}
+
+/// Make `link` free for the board's symlink without deleting anything the board did not make:
+/// nothing there, or a symlink to a pseudo-terminal (a board's own, left by a killed one), is
+/// taken; anything else (a file, a directory, another symlink) is refused with
+/// `AlreadyExists`. The symlink is then created with `symlink(2)`, which never replaces.
+pub fn claim_link(link: &Path) -> std::io::Result<()> {
+    let meta = match std::fs::symlink_metadata(link) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        r => r?,
+    };
+    let own =
+        meta.file_type().is_symlink() && std::fs::read_link(link).is_ok_and(|t| is_pty_path(&t));
+    if !own {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            format!(
+                "{} exists and is not an emulated board's link to a pseudo-terminal; \
+                 it is left as it is: choose another path (e.g. /tmp/board.tty) or remove it",
+                link.display()
+            ),
+        ));
+    }
+    std::fs::remove_file(link)
+}
+
+/// Remove `link` if it is still a symlink to a pseudo-terminal (never a file put there since).
+fn release_link(link: &Path) {
+    if std::fs::read_link(link).is_ok_and(|t| is_pty_path(&t)) {
+        let _ = std::fs::remove_file(link);
     }
 }
 
@@ -216,7 +252,7 @@ fn serve(
             if master.is_some() {
                 master = None; // closing the master hangs up the line
                 _slave = None;
-                let _ = std::fs::remove_file(&link);
+                release_link(&link);
             }
             std::thread::sleep(std::time::Duration::from_millis(5));
             continue;

@@ -35,6 +35,11 @@ pub struct RateLimiter {
 }
 
 impl RateLimiter {
+    /// A limiter whose last pulse is `pulse` (the next step moves from there).
+    pub fn at(pulse: f64) -> Self {
+        RateLimiter { last: Some(pulse) }
+    }
+
     /// Move from the last pulse toward `target` by at most `limit · dt` (the first call passes
     /// the target through).
     pub fn step(&mut self, target: f64, dt: f64, limit: Option<f64>) -> f64 {

@@ -83,11 +83,36 @@ fn open_board(args: &ProcArgs, cfg: &Config) -> Result<(String, Board, MaestroEr
     Ok((path, board, errors))
 }
 
+/// Commands a finger's inlet holds: the bridge steps its twin through every one in order, so
+/// a burst (a controller catching up after a late period) loses none.
+const COMMAND_BUFFER: usize = 8;
+
 /// One finger's services.
 struct FingerSide {
     side: PlantSide,
     frames: Outlet<ServoSample>,
     done: bool,
+    /// The newest period whose command the finger's twin stepped.
+    last_k: Option<u64>,
+}
+
+/// The period the hand's fingers are answering: the newest one any finger's command was for,
+/// and when that first command came (CLOCK_MONOTONIC ns).
+#[derive(Debug, Clone, Copy, Default)]
+struct Round {
+    k: Option<u64>,
+    since_ns: u64,
+}
+
+impl Round {
+    fn stepped(&mut self, k: u64, now_ns: u64) {
+        if self.k.is_none_or(|r| k > r) {
+            *self = Round {
+                k: Some(k),
+                since_ns: now_ns,
+            };
+        }
+    }
 }
 
 /// Run the bridge for every finger of the hand until each has had its last period's command
@@ -100,9 +125,17 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let mut sides = Vec::with_capacity(fingers.len());
     for (cfg, bus) in &fingers {
         sides.push(FingerSide {
-            side: PlantSide::open(&node, bus, cfg, Source::ESTIMATED, stop)?,
+            side: PlantSide::open_buffered(
+                &node,
+                bus,
+                cfg,
+                Source::ESTIMATED,
+                stop,
+                COMMAND_BUFFER,
+            )?,
             frames: Outlet::<ServoSample>::open(&node, bus, Stream::Servo)?,
             done: false,
+            last_k: None,
         });
     }
     let configs: Vec<Config> = fingers.iter().map(|(c, _)| c.clone()).collect();
@@ -191,24 +224,52 @@ fn report(cfg: &Config, bridge: &Bridge, side: &PlantSide, serial: &SerialLine, 
     }
 }
 
-/// Wait for the next command: on the first finger still running whose controller is there
-/// (a hand of one waits as plant-sim does; a hand of several in event mode waits at most a
-/// period on one finger, so a silent finger never holds the others up).
+/// Wait for the next command. While the round's period is not answered by every finger whose
+/// controller is there, the wait is on the first finger still behind, for at most half a
+/// period after the round's first command (event: on its stream; spin and hybrid: one poll,
+/// never a sleep), so every finger's command is taken as soon as it comes and none is
+/// overwritten by its next one, while a silent finger holds the others up for no more than
+/// that. Once every finger answered, the wait is the loop's own, on the first finger still
+/// running (a hand of one waits as plant-sim does).
 fn wait(
     waker: &mut Waker,
     sides: &[FingerSide],
-    cfg: &Config,
-    period: std::time::Duration,
+    round: Round,
+    period_ns: u64,
 ) -> Result<(), ProcError> {
-    let pick = sides
-        .iter()
-        .find(|f| !f.done && f.side.commands.publishers() > 0)
-        .or(sides.first());
-    let Some(f) = pick else {
+    let live = |f: &&FingerSide| !f.done && f.side.commands.publishers() > 0;
+    let grace_end = round.since_ns + period_ns / 2;
+    let now = monotonic_ns();
+    let behind = round
+        .k
+        .filter(|_| sides.len() > 1 && now < grace_end)
+        .and_then(|k| {
+            sides
+                .iter()
+                .filter(live)
+                .find(|f| f.last_k.is_none_or(|l| l < k))
+        });
+    if let Some(f) = behind {
+        shared::process::sd::beat();
+        return match waker.mode() {
+            shared::config::Wake::Event => Ok(f
+                .side
+                .commands
+                .wait(std::time::Duration::from_nanos(grace_end - now))?),
+            _ => {
+                std::hint::spin_loop();
+                Ok(())
+            }
+        };
+    }
+    let Some(f) = sides.iter().find(live).or(sides.first()) else {
         return Ok(());
     };
-    if sides.len() > 1 && cfg.wake == shared::config::Wake::Event {
-        return Ok(f.side.commands.wait(period)?);
+    if sides.len() > 1 && waker.mode() == shared::config::Wake::Event {
+        return Ok(f
+            .side
+            .commands
+            .wait(std::time::Duration::from_nanos(period_ns))?);
     }
     Ok(waker.wait(&f.side.commands)?)
 }
@@ -222,17 +283,20 @@ fn run_loop(
     stop: &AtomicBool,
 ) -> Result<bool, ProcError> {
     let period_ns = (cfg.period * 1e9).round() as u64;
-    let period = std::time::Duration::from_nanos(period_ns);
     let mut waker = Waker::new(cfg);
     for (b, f) in hand.fingers.iter().zip(sides.iter_mut()) {
         f.side.publish(b.twin(), 0, None)?;
     }
     let mut changes = [None; shared::config::MAX_FINGERS];
+    let mut round = Round::default();
     while !stopped(stop) {
-        wait(&mut waker, sides, cfg, period)?;
+        wait(&mut waker, sides, round, period_ns)?;
         for (b, f) in hand.fingers.iter_mut().zip(sides.iter_mut()) {
             if !f.done {
-                f.done = take_command(cfg, b, &mut f.side, &mut waker, period_ns)?;
+                f.done = take_command(cfg, b, f, &mut waker, period_ns)?;
+                if let Some(k) = f.last_k {
+                    round.stepped(k, monotonic_ns());
+                }
             }
         }
         if sides.iter().all(|f| f.done) {
@@ -273,36 +337,48 @@ fn run_loop(
     Ok(false)
 }
 
-/// Take a finger's newest command, if any, into its bridge; true once it was the last one.
+/// Take a finger's pending commands, oldest first, into its bridge (each steps its twin and
+/// publishes the state that answers it); true once the last period's came.
 fn take_command(
     cfg: &Config,
     bridge: &mut Bridge,
-    side: &mut PlantSide,
+    finger: &mut FingerSide,
     waker: &mut Waker,
     period_ns: u64,
 ) -> Result<bool, ProcError> {
-    let Some(c) = side.command()? else {
-        side.rejoin()?;
-        return Ok(false);
-    };
-    let (cmd, seq, received) = (c.sample, c.seq, c.received_ns);
-    if cfg.mode == Mode::Realtime {
-        waker.expect(cmd.origin_ns + period_ns);
-    }
-    match bridge.command(&cmd, received) {
-        Commanded::Done => return Ok(true),
-        Commanded::Stepped(k) => {
-            side.source = bridge.take_source();
-            side.publish(bridge.twin(), k, Some((seq, &cmd, received)))?;
+    let side = &mut finger.side;
+    let mut took = false;
+    loop {
+        let Some(c) = side.next_command()? else {
+            if side.pending() {
+                continue; // one was rejected; more may wait
+            }
+            break;
+        };
+        took = true;
+        let (cmd, seq, received) = (c.sample, c.seq, c.received_ns);
+        if cfg.mode == Mode::Realtime {
+            waker.expect(cmd.origin_ns + period_ns);
         }
-        Commanded::Ignored => {
-            if bridge.bad_commands == 1 {
-                notice::post(Notice::warn(
-                    "a command with non-finite torques was ignored (outputs held)",
-                    &[],
-                ));
+        match bridge.command(&cmd, received) {
+            Commanded::Done => return Ok(true),
+            Commanded::Stepped(k) => {
+                finger.last_k = Some(k);
+                side.source = bridge.take_source();
+                side.publish(bridge.twin(), k, Some((seq, &cmd, received)))?;
+            }
+            Commanded::Ignored => {
+                if bridge.bad_commands == 1 {
+                    notice::post(Notice::warn(
+                        "a command with non-finite torques was ignored (outputs held)",
+                        &[],
+                    ));
+                }
             }
         }
+    }
+    if !took {
+        side.rejoin()?;
     }
     Ok(false)
 }

@@ -247,7 +247,8 @@ fn feedback_needs_a_maestro_free_inputs_and_every_joint() {
         format!("[[servo.channels]]\nchannel = {n}\nweights = {w}\ngain = 500.0\nneutral = 1500.0\nmin = 1000.0\nmax = 2000.0\nfeedback = {{ input = {input}, at_min = 100.0, at_max = 900.0 }}\n")
     };
     let two = format!("{}{}", ch(0, "[1.0, 0.0]", 6), ch(1, "[0.5, 1.0]", 7));
-    let c = parse(&format!("{BASE}{two}")).unwrap();
+    // Half the sine: channel 1 follows 0.5 q1 + q2 and reaches ±1 rad.
+    let c = parse(&format!("{BASE}amplitude = 0.5\n{two}")).unwrap();
     let fs = c.servo.feedback.expect("feedback configured");
     assert_eq!(fs.channels, [0, 1]);
     // pinv of [[1, 0], [0.5, 1]] is its inverse [[1, 0], [−0.5, 1]].

@@ -16,7 +16,13 @@ pub fn free_port() -> u16 {
     l.local_addr().unwrap().port()
 }
 
-/// A gateway configuration listening on `port` of loopback only.
+/// The `--listen` endpoint of a gateway on `port` of loopback.
+pub fn listen_on(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A gateway configuration listening on `port` of loopback only (no access control: the
+/// configuration of a user who wrote their own).
 pub fn zenoh_config(dir: &Path, port: u16) -> PathBuf {
     let p = dir.join("zenoh.json5");
     let text = format!(

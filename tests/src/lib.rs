@@ -30,6 +30,17 @@ pub fn bin(name: &str) -> PathBuf {
         let mut cmd = Command::new(env!("CARGO"));
         cmd.current_dir(root())
             .args(["build", "--bins", "--workspace"]);
+        // The variables cargo sets for a test (its package's name and directory, …) would reach
+        // build scripts that rerun when they change (ring's), rebuilding half the tree on every
+        // test executable: the build sees the environment a shell's `cargo` would.
+        for (k, _) in std::env::vars_os() {
+            let k = k.to_string_lossy().into_owned();
+            let ours =
+                k.starts_with("CARGO_") && !matches!(k.as_str(), "CARGO_HOME" | "CARGO_TARGET_DIR");
+            if ours || k == "OUT_DIR" {
+                cmd.env_remove(&k);
+            }
+        }
         if release {
             cmd.arg("--release");
         }

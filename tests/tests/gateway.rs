@@ -8,7 +8,7 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hand_tests::gw::{free_port, gateway, rows_by_seq, sim, stop, zenoh_config};
+use hand_tests::gw::{free_port, gateway, listen_on, rows_by_seq, sim, stop};
 use hand_tests::{bin, config_copy, has_python, python, root, scratch};
 
 #[test]
@@ -17,8 +17,8 @@ fn a_remote_recording_holds_the_local_samples_decimated() {
     let port = free_port();
     let prefix = format!("gwr-{}", std::process::id());
     let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
-    let zcfg = zenoh_config(&dir, port);
-    let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let listen = listen_on(port);
+    let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--listen", &listen]);
     let remote_dir = dir.join("remote");
     let recorder = Command::new(bin("hand"))
         .args(["record", "--prefix", &prefix, "--wait", "60", "--zenoh"])
@@ -83,10 +83,10 @@ fn a_killed_gateway_changes_nothing_for_a_lockstep_set() {
     let dir = scratch("gw-killed");
     let prefix = format!("gwk-{}", std::process::id());
     let cfg = config_copy(&dir, "thumb-sine-preview", 30.0);
-    let zcfg = zenoh_config(&dir, free_port());
+    let listen = listen_on(free_port());
     let alone = dir.join("alone");
     sim(&cfg, &format!("{prefix}-alone"), "lockstep", &alone);
-    let (mut gw, lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let (mut gw, lines) = gateway(&["--prefix", &prefix, "--listen", &listen]);
     let mut run = Command::new(bin("hand"))
         .current_dir(root())
         .args([
@@ -139,8 +139,8 @@ fn a_python_zenoh_subscriber_decodes_the_documented_layout() {
     let port = free_port();
     let prefix = format!("gwp-{}", std::process::id());
     let cfg = config_copy(&dir, "thumb-sine-preview", 2.0);
-    let zcfg = zenoh_config(&dir, port);
-    let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let listen = listen_on(port);
+    let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--listen", &listen]);
     let mut py = Command::new(python())
         .current_dir(root().join("python"))
         .args([
@@ -238,12 +238,12 @@ fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
     let prefix = format!("gwros{}", std::process::id());
     let domain = (40 + std::process::id() % 150) as u16;
     let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
-    let zcfg = zenoh_config(&dir, free_port());
+    let listen = listen_on(free_port());
     let (gw, gw_lines) = gateway(&[
         "--prefix",
         &prefix,
-        "--zenoh",
-        zcfg.to_str().unwrap(),
+        "--listen",
+        &listen,
         "--ros2",
         "--ros2-domain",
         &domain.to_string(),

@@ -281,7 +281,7 @@ fn monitor_switches_between_the_fingers_of_a_hand() {
 
 #[test]
 fn a_remote_monitor_shows_a_hand_through_its_gateway() {
-    use hand_tests::gw::{free_port, gateway, stop, zenoh_config};
+    use hand_tests::gw::{free_port, gateway, listen_on, stop};
     let dir = scratch("monitor-remote");
     let prefix = format!("monr-{}", std::process::id());
     let cfg = dir.join("two.toml");
@@ -291,8 +291,8 @@ fn a_remote_monitor_shows_a_hand_through_its_gateway() {
     )
     .unwrap();
     let port = free_port();
-    let zcfg = zenoh_config(&dir, port);
-    let (gw, lines) = gateway(&["--prefix", &prefix, "--zenoh", zcfg.to_str().unwrap()]);
+    let listen = listen_on(port);
+    let (gw, lines) = gateway(&["--prefix", &prefix, "--listen", &listen]);
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let (monitor, mut master, screen, reader) =
         start_monitor_with(&["--prefix", &prefix, "--zenoh", &endpoint]);

@@ -194,6 +194,33 @@ fn a_killed_bridge_leaves_the_safe_frame_on_the_wire() {
     );
 }
 
+#[test]
+fn a_stopped_bridge_is_caught_by_the_watchdog_which_writes_the_safe_frame() {
+    let dir = scratch("bridge-stop");
+    let prefix = format!("bs-{}", std::process::id());
+    let cfg = config(&dir, "thumb-sine-preview", 60.0);
+    let run = run_emulated(&cfg, &prefix, &dir.join("run"));
+    let bridge = wait_for("servo-bridge", &prefix);
+    wait_for_rows(&dir.join("run"), 500);
+    signal(bridge, libc::SIGSTOP);
+    let o = run.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(
+        stderr.contains("servo.watchdog") && stderr.contains("wrote the safe frame"),
+        "{stderr}"
+    );
+    assert!(
+        stdout.contains("last pulses 0: 0 µs, 1: 0 µs"),
+        "safe state on the wire: {stdout}"
+    );
+    assert!(gone(bridge), "the stopped bridge was killed");
+    // The frames stopped long before the run's end: the summary says it did not track.
+    let s = hand_tests::summary(&dir.join("run"));
+    assert!(s["servo_outputs"]["frames"].as_u64().unwrap() > 10, "{s}");
+}
+
 /// A realtime configuration that restarts a failed controller, at most `budget` times a minute.
 fn restarting(dir: &Path, duration: f64, budget: u32) -> String {
     let cfg = config(dir, "thumb-sine-preview", duration);

@@ -79,7 +79,8 @@ fn one_frame_carries_every_finger_and_lockstep_equals_each_finger_alone() {
         .unwrap()
         .ends_with("ch2_us,ch3_us,ch4_us"));
     let frames = column(&thumb, "frame");
-    assert!(frames.len() > 50, "{} frames", frames.len());
+    // Frames come at the servo frame rate in wall time; a lockstep run is faster than that.
+    assert!(frames.len() >= 3, "{} frames", frames.len());
     assert_eq!(frames, column(&index, "frame"));
     assert_eq!(
         column(&thumb, "write_started_ns"),

@@ -3,7 +3,6 @@
 //! would run on a controller box, started before the set and stopped after it.
 
 use std::io::{BufRead, BufReader};
-use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -39,9 +38,9 @@ pub struct Beside {
     lines: mpsc::Receiver<String>,
 }
 
-/// Start a gateway on `prefix` at `rate` Hz (its Zenoh configuration written into `dir`), once
-/// it says it republishes; None for [`GatewayMode::Off`].
-pub fn start(mode: GatewayMode, prefix: &str, rate: u32, dir: &Path) -> Result<Option<Beside>> {
+/// Start a gateway on `prefix` at `rate` Hz (listening on a free loopback port), once it says
+/// it republishes; None for [`GatewayMode::Off`].
+pub fn start(mode: GatewayMode, prefix: &str, rate: u32) -> Result<Option<Beside>> {
     if mode == GatewayMode::Off {
         return Ok(None);
     }
@@ -49,13 +48,6 @@ pub fn start(mode: GatewayMode, prefix: &str, rate: u32, dir: &Path) -> Result<O
         .and_then(|l| l.local_addr())
         .context("finding a free loopback port for the gateway")?
         .port();
-    let cfg = dir.join("gateway-zenoh.json5");
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    std::fs::write(
-        &cfg,
-        format!("{{ mode: \"peer\", listen: {{ endpoints: [\"tcp/127.0.0.1:{port}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}\n"),
-    )
-    .with_context(|| format!("writing {}", cfg.display()))?;
     let exe = std::env::current_exe().context("locating the hand binary")?;
     let mut cmd = Command::new(exe);
     cmd.args([
@@ -64,9 +56,9 @@ pub fn start(mode: GatewayMode, prefix: &str, rate: u32, dir: &Path) -> Result<O
         prefix,
         "--rate",
         &rate.to_string(),
-        "--zenoh",
-    ])
-    .arg(&cfg);
+        "--listen",
+        &format!("tcp/127.0.0.1:{port}"),
+    ]);
     if mode == GatewayMode::Ros2 {
         cmd.arg("--ros2");
     }

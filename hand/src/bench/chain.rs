@@ -187,7 +187,7 @@ fn trial(
         set.gateway.name()
     );
     let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
-    let gateway = beside::start(set.gateway, &args.prefix, args.gateway_rate, &out)
+    let gateway = beside::start(set.gateway, &args.prefix, args.gateway_rate)
         .map_err(crate::failure::runtime)?;
     let report = run_set(&hand, &cfg, args, &out, lock, plant);
     let gateway_done = match gateway {

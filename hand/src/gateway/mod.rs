@@ -26,10 +26,14 @@ pub struct GatewayArgs {
     /// Service prefix of the set to republish (every finger under it).
     #[arg(long, default_value = "hand")]
     pub prefix: String,
-    /// A Zenoh configuration file (JSON5) for the gateway's session; without it the gateway is
-    /// a peer listening on tcp/127.0.0.1:7447 only (see configs/zenoh-gateway-tls.json5).
-    #[arg(long)]
+    /// A Zenoh configuration file (JSON5) for the gateway's session, taken as it is (see
+    /// configs/zenoh-gateway-tls.json5); without it the gateway is a peer listening on --listen
+    /// with scouting off and an access-control list that takes no put or token from others.
+    #[arg(long, conflicts_with = "listen")]
     pub zenoh: Option<PathBuf>,
+    /// Where the default configuration listens (a Zenoh endpoint, PROTOCOL/HOST:PORT).
+    #[arg(long, default_value = zenoh_out::DEFAULT_LISTEN)]
+    pub listen: String,
     /// Also publish ROS 2 topics (JointState per finger, diagnostics) through DDS.
     #[arg(long)]
     pub ros2: bool,
@@ -75,7 +79,11 @@ fn check(args: &GatewayArgs) -> Result<(), Failure> {
 
 pub fn gateway(args: GatewayArgs) -> Result<(), Failure> {
     check(&args)?;
-    let config = zenoh_out::gateway_config(args.zenoh.as_deref()).map_err(usage)?;
+    let (config, warning) =
+        zenoh_out::gateway_config(args.zenoh.as_deref(), &args.listen).map_err(usage)?;
+    if let Some(w) = warning {
+        tracing::warn!("{w}");
+    }
     crate::sim_cmd::install_handler()?;
     let zenoh =
         zenoh_out::ZenohOut::open(config, &args.prefix, args.rate, args.json).map_err(runtime)?;

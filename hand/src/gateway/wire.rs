@@ -56,6 +56,8 @@ pub enum WireError {
     Count(usize),
     #[error("{got} bytes where the header announces {want}")]
     Length { got: usize, want: usize },
+    #[error("column {0} is not a finite number")]
+    NonFinite(String),
 }
 
 fn stream_code(s: Stream) -> u8 {
@@ -166,6 +168,8 @@ pub fn encode_json(row: &Row, joints: usize, rate_hz: u32, sent_before: u64) -> 
 struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,
+    /// The first float column that was not finite.
+    bad: Option<Name>,
 }
 
 impl Reader<'_> {
@@ -190,8 +194,11 @@ impl Cols for Reader<'_> {
         let s = i64::from_le_bytes(self.next());
         *v = if s < 0 { u64::MAX } else { s as u64 };
     }
-    fn f64(&mut self, _: Name, v: &mut f64) {
+    fn f64(&mut self, name: Name, v: &mut f64) {
         *v = f64::from_le_bytes(self.next());
+        if !v.is_finite() && self.bad.is_none() {
+            self.bad = Some(name);
+        }
     }
     fn code(&mut self, _: Name, v: &mut u32, _: fn(u32) -> &'static str) {
         *v = u64::from_le_bytes(self.next()) as u32;
@@ -249,7 +256,15 @@ pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
             want,
         });
     }
-    columns::walk(&mut row, count, &mut Reader { bytes, at: HEADER });
+    let mut reader = Reader {
+        bytes,
+        at: HEADER,
+        bad: None,
+    };
+    columns::walk(&mut row, count, &mut reader);
+    if let Some(name) = reader.bad {
+        return Err(WireError::NonFinite(name.to_string()));
+    }
     set_joints(&mut row, count);
     Ok((head, row))
 }

@@ -19,19 +19,57 @@ use super::wire::{self, stream_of, Row};
 use crate::recorder::stream_index;
 use shared::ipc::Stream;
 
-/// Where the gateway listens unless a configuration says otherwise: loopback only.
+/// Where the gateway listens unless `--listen` or a configuration says otherwise: loopback only.
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
 
-/// The gateway's Zenoh configuration: the file's, or peer mode listening on loopback only with
-/// multicast scouting off (nothing leaves the box unless a configuration says so).
-pub fn gateway_config(file: Option<&Path>) -> Result<zenoh::Config> {
+/// The access-control list built into the gateway's default configuration (the shipped TLS
+/// configuration carries the same rules): deny by default; let the gateway's own samples, status
+/// and liveliness tokens out on `hand/**`, and let viewers subscribe to them and ask which
+/// tokens are alive. No put, delete, query or liveliness token from any other session is taken
+/// in, so nobody can forge a finger's samples or processes through the gateway.
+pub const ACCESS_CONTROL: &str = r#"{
+  enabled: true,
+  default_permission: "deny",
+  rules: [
+    { id: "views-out", messages: ["put", "liveliness_token"], flows: ["egress"],
+      key_exprs: ["hand/**"], permission: "allow" },
+    { id: "views-in",
+      messages: ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+      flows: ["ingress"], key_exprs: ["hand/**"], permission: "allow" },
+  ],
+  subjects: [{ id: "every-link", link_protocols: ["tcp", "tls"] }],
+  policies: [{ rules: ["views-out", "views-in"], subjects: ["every-link"] }],
+}"#;
+
+/// The gateway's Zenoh configuration: the file's, taken as it is, or a peer listening on
+/// `listen` (loopback by default) with scouting off (nothing leaves the box unless a
+/// configuration says so) and [`ACCESS_CONTROL`] built in. The second value is a warning for a
+/// file whose access control is off.
+pub fn gateway_config(
+    file: Option<&Path>,
+    listen: &str,
+) -> Result<(zenoh::Config, Option<String>)> {
     if let Some(path) = file {
-        return zenoh::Config::from_file(path).map_err(|e| {
+        let c = zenoh::Config::from_file(path).map_err(|e| {
             anyhow!(
                 "{}: not a Zenoh configuration ({e}); see configs/zenoh-gateway-tls.json5",
                 path.display()
             )
+        })?;
+        let acl = c.get_json("access_control/enabled").unwrap_or_default();
+        let warning = (acl.trim() != "true").then(|| {
+            format!(
+                "{}: access_control is not enabled: any Zenoh session that reaches this gateway \
+                 can put forged samples on hand/** for viewers (see docs/gateway.md, \"Trust\")",
+                path.display()
+            )
         });
+        return Ok((c, warning));
+    }
+    if listen.contains(['"', '\\']) || !listen.contains('/') {
+        return Err(anyhow!(
+            "--listen {listen}: an endpoint is PROTOCOL/HOST:PORT, like tcp/127.0.0.1:7447"
+        ));
     }
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, k: &str, v: &str| {
@@ -39,13 +77,10 @@ pub fn gateway_config(file: Option<&Path>) -> Result<zenoh::Config> {
             .map_err(|e| anyhow!("zenoh configuration {k}: {e}"))
     };
     set(&mut c, "mode", "\"peer\"")?;
-    set(
-        &mut c,
-        "listen/endpoints",
-        &format!("[\"{DEFAULT_LISTEN}\"]"),
-    )?;
+    set(&mut c, "listen/endpoints", &format!("[\"{listen}\"]"))?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
-    Ok(c)
+    set(&mut c, "access_control", ACCESS_CONTROL)?;
+    Ok((c, None))
 }
 
 /// The key of a finger's stream.
@@ -82,9 +117,12 @@ impl ZenohOut {
         let listen = config
             .get_json("listen/endpoints")
             .unwrap_or_else(|_| "[]".into());
-        let session = zenoh::open(config)
-            .wait()
-            .map_err(|e| anyhow!("cannot open the Zenoh session ({e}): is the endpoint free?"))?;
+        let session = zenoh::open(config).wait().map_err(|e| {
+            anyhow!(
+                "cannot open the Zenoh session on {listen} ({e}): is another gateway listening \
+                 there? Give this one another address with --listen tcp/127.0.0.1:PORT"
+            )
+        })?;
         let token = session
             .liveliness()
             .declare_token(format!("hand/{prefix}/gateway"))

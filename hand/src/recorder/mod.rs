@@ -297,7 +297,7 @@ impl Recorder {
         if s.write_done_ns != 0 {
             self.stages[stage::SERIAL_WRITE].record(s.write_started_ns, s.write_done_ns);
         }
-        self.outputs.add(s);
+        self.outputs.add(s, row.stamp.published_ns);
         self.last_servo = Some(row);
     }
 

@@ -116,10 +116,15 @@ pub struct OutputCounts {
     pub safe: u64,
     pub frames: u64,
     pub not_written: u64,
+    /// Tracking frames among those not written (the board kept an older pulse).
+    pub track_not_written: u64,
+    /// Publish stamps of the first and the newest frame (CLOCK_MONOTONIC ns; 0 before any).
+    pub first_ns: u64,
+    pub last_ns: u64,
 }
 
 impl OutputCounts {
-    pub(super) fn add(&mut self, s: &ServoSample) {
+    pub(super) fn add(&mut self, s: &ServoSample, published_ns: u64) {
         use shared::msg::OutputState;
         match s.output {
             OutputState::TRACK => self.track += 1,
@@ -127,6 +132,50 @@ impl OutputCounts {
             _ => self.safe += 1,
         }
         self.frames += 1;
-        self.not_written += (s.write_done_ns == 0) as u64;
+        let unwritten = s.write_done_ns == 0;
+        self.not_written += unwritten as u64;
+        self.track_not_written += (unwritten && s.output == OutputState::TRACK) as u64;
+        if self.first_ns == 0 {
+            self.first_ns = published_ns;
+        }
+        self.last_ns = published_ns;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::msg::OutputState;
+
+    /// Frames at 50 Hz: 100 tracking, then 150 frames' worth of silence (a stopped bridge),
+    /// then 20 tracking frames of which 5 were not written, then 10 released.
+    #[test]
+    fn silence_and_unwritten_frames_count_as_not_tracking() {
+        let mut c = OutputCounts::default();
+        let period = 20_000_000u64;
+        let mut t = 1_000_000_000u64;
+        let frame = |c: &mut OutputCounts, t: &mut u64, out: OutputState, written: bool| {
+            let mut s: ServoSample = shared::msg::blank();
+            s.output = out;
+            s.write_done_ns = written as u64;
+            c.add(&s, *t);
+            *t += period;
+        };
+        for _ in 0..100 {
+            frame(&mut c, &mut t, OutputState::TRACK, true);
+        }
+        t += 150 * period;
+        for i in 0..20 {
+            frame(&mut c, &mut t, OutputState::TRACK, i >= 5);
+        }
+        for _ in 0..10 {
+            frame(&mut c, &mut t, OutputState::SAFE, true);
+        }
+        let o = crate::sim_cmd::OutputTimes::of(&c, 50.0);
+        // Span: 280 frame periods; tracked and written: 115 frames.
+        assert!((o.silent_s - 3.0).abs() < 1e-9, "{o:?}");
+        assert!((o.untracked_s - 165.0 * 0.02).abs() < 1e-9, "{o:?}");
+        assert!((o.untracked_share - 165.0 / 280.0).abs() < 1e-9, "{o:?}");
+        assert_eq!(o.frames_not_written, 5);
     }
 }

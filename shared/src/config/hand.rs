@@ -67,6 +67,8 @@ pub struct Hand {
     /// The document with every default filled in (fingers listed as `[[finger]]` with their
     /// links, weights and references written out).
     pub source: ConfigFile,
+    /// What the configuration allows but a user should hear (channels run clipped).
+    pub warnings: Vec<String>,
 }
 
 impl From<Config> for Hand {
@@ -76,6 +78,7 @@ impl From<Config> for Hand {
             name: cfg.name.clone(),
             source: cfg.source.clone(),
             fingers: vec![cfg],
+            warnings: Vec::new(),
         }
     }
 }
@@ -279,6 +282,10 @@ pub fn hand_from_file(
     if !p.is_empty() || fingers.len() != listed.len() {
         return p.finish(None);
     }
+    let warnings = super::reach::check_hand(&fingers, &mut p);
+    if !p.is_empty() {
+        return p.finish(None);
+    }
     let source = resolve(file, &name, &fingers, resolved);
     for f in &mut fingers {
         f.source = source.clone();
@@ -287,6 +294,7 @@ pub fn hand_from_file(
         name,
         fingers,
         source,
+        warnings,
     })
 }
 

@@ -16,6 +16,7 @@ pub mod hand;
 pub mod ipc;
 pub mod plant;
 mod problems;
+pub mod reach;
 pub mod realtime;
 pub mod reference;
 pub mod run;

@@ -81,6 +81,16 @@ pub struct ServoToml {
     /// Maestro: send runs of consecutive channels as one Set Multiple Targets (the Mini
     /// Maestro 12, 18 and 24 know it; the Micro Maestro 6 does not), else a Set Target each.
     pub multiple_targets: bool,
+    /// Seconds without a frame from the bridge before `hand` takes it for hung: it kills the
+    /// bridge, writes the safe frame itself and fails the run; at least two frame periods, up
+    /// to 10.
+    pub watchdog: f64,
+    /// Run even when the reference drives a channel past its pulse limits (the bridge clips;
+    /// a warning names the channels), instead of refusing the configuration.
+    pub allow_clipping: bool,
+    /// Largest share of a run (0 to 1) whose servo outputs may be other than tracking (held,
+    /// released, parked, not written, or no frame at all) before the run fails.
+    pub max_untracked: f64,
     /// The channel table (default: one Futaba S3114 per joint on channels 0, 1, …).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub channels: Option<Vec<ChannelMap>>,
@@ -98,6 +108,9 @@ impl Default for ServoToml {
             on_silence: Silence::Release,
             max_joint_rate: 30.0,
             multiple_targets: false,
+            watchdog: 0.1,
+            allow_clipping: false,
+            max_untracked: 0.1,
             channels: None,
         }
     }
@@ -117,6 +130,12 @@ pub struct ServoSettings {
     pub max_joint_rate: f64,
     /// Maestro Set Multiple Targets for consecutive channels.
     pub multiple_targets: bool,
+    /// Seconds without a bridge frame before `hand` takes the bridge for hung.
+    pub watchdog: f64,
+    /// Run clipped (a warning) rather than refuse a reference the channels cannot reach.
+    pub allow_clipping: bool,
+    /// Largest share of a run whose outputs may be other than tracking.
+    pub max_untracked: f64,
     pub channels: Vec<ChannelMap>,
     /// Measured positions, when channels have `feedback`.
     pub feedback: Option<FeedbackSolve>,
@@ -312,6 +331,9 @@ impl ServoToml {
                 on_silence: self.on_silence,
                 max_joint_rate: self.max_joint_rate,
                 multiple_targets: self.multiple_targets,
+                watchdog: self.watchdog,
+                allow_clipping: self.allow_clipping,
+                max_untracked: self.max_untracked,
                 channels: own,
                 feedback,
             });
@@ -333,6 +355,22 @@ impl ServoToml {
             );
         }
         p.positive("servo.silence", self.silence, 3600.0, " s");
+        if self.frame_rate > 0.0 {
+            p.range(
+                "servo.watchdog",
+                self.watchdog,
+                2.0 / self.frame_rate,
+                10.0,
+                " s (at least two frame periods of servo.frame_rate)",
+            );
+        }
+        p.range(
+            "servo.max_untracked",
+            self.max_untracked,
+            0.0,
+            1.0,
+            " (a share of the run)",
+        );
         p.positive(
             "servo.max_joint_rate",
             self.max_joint_rate,

@@ -431,17 +431,26 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
 
     /// Receive everything pending and return the newest sample (older ones are released).
     pub fn newest(&mut self) -> Result<Option<Sample<Svc, T, Stamp>>, IpcError> {
-        let _t = Transport::enter();
         let mut newest = None;
+        while let Some(s) = self.oldest()? {
+            newest = Some(s);
+        }
+        Ok(newest)
+    }
+
+    /// The oldest pending sample, if any (repeated or out-of-order ones passed over, counted):
+    /// a consumer that takes every sample in order, with a buffer of more than one.
+    pub fn oldest(&mut self) -> Result<Option<Sample<Svc, T, Stamp>>, IpcError> {
+        let _t = Transport::enter();
         loop {
             match self.subscriber.receive() {
                 Ok(Some(s)) => {
                     let stamp = *s.user_header();
                     if self.count(&stamp, s.origin()) {
-                        newest = Some(s);
+                        return Ok(Some(s));
                     }
                 }
-                Ok(None) => return Ok(newest),
+                Ok(None) => return Ok(None),
                 Err(e) => return Err(svc_err(&self.name, "cannot receive", e)),
             }
         }
@@ -450,19 +459,11 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
     /// Receive everything pending, in order, handing each sample to `each`.
     pub fn drain(&mut self, mut each: impl FnMut(&Stamp, &T)) -> Result<usize, IpcError> {
         let mut n = 0;
-        loop {
-            match self.subscriber.receive() {
-                Ok(Some(s)) => {
-                    let stamp = *s.user_header();
-                    if self.count(&stamp, s.origin()) {
-                        each(&stamp, s.payload());
-                        n += 1;
-                    }
-                }
-                Ok(None) => return Ok(n),
-                Err(e) => return Err(svc_err(&self.name, "cannot receive", e)),
-            }
+        while let Some(s) = self.oldest()? {
+            each(s.user_header(), s.payload());
+            n += 1;
         }
+        Ok(n)
     }
 
     /// Block until the stream's publisher signals (or `timeout`), draining the wake-ups. A

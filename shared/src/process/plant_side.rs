@@ -34,6 +34,8 @@ pub struct PlantSide {
     /// When the publisher is looked at next (iceoryx2 allocates to list publishers, so a loop
     /// waiting for a command looks at most every [`REJOIN_EVERY_NS`], not on every poll).
     next_rejoin_ns: u64,
+    /// Whether the last in-order receive took a sample.
+    pending: bool,
 }
 
 /// How often a plant side waiting for a command looks for a restarted controller.
@@ -56,7 +58,21 @@ impl PlantSide {
         source: Source,
         stop: &AtomicBool,
     ) -> Result<Self, ProcError> {
-        let commands = Inlet::<CommandSample>::open_for(node, bus, Stream::Command, 1, cfg.wake)?;
+        Self::open_buffered(node, bus, cfg, source, stop, 1)
+    }
+
+    /// As [`open`](Self::open) with a command buffer of `buffer` samples (more than one for a
+    /// consumer that takes every command in order with [`next_command`](Self::next_command)).
+    pub fn open_buffered(
+        node: &iceoryx2::prelude::Node<Svc>,
+        bus: &Bus,
+        cfg: &Config,
+        source: Source,
+        stop: &AtomicBool,
+        buffer: usize,
+    ) -> Result<Self, ProcError> {
+        let commands =
+            Inlet::<CommandSample>::open_for(node, bus, Stream::Command, buffer, cfg.wake)?;
         let references = Probe::<ReferenceSample>::open(node, bus, Stream::Reference)?;
         let states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
         let command_name = commands.name().to_string();
@@ -90,6 +106,7 @@ impl PlantSide {
             last_state: None,
             publisher,
             next_rejoin_ns: 0,
+            pending: false,
         })
     }
 
@@ -121,7 +138,29 @@ impl PlantSide {
     /// The newest command, if one came that passes the checks: finite torques for the finger's
     /// joints, a period after the last one used. The others are counted (the first logged).
     pub fn command(&mut self) -> Result<Option<Command>, IpcError> {
-        let Some(s) = self.commands.newest()? else {
+        let s = self.commands.newest()?;
+        self.checked(s)
+    }
+
+    /// The oldest pending command, as [`command`](Self::command) checks it: every command in
+    /// order, none skipped while the buffer holds them (`Ok(None)` also for one rejected: call
+    /// again while [`pending`](Self::pending)).
+    pub fn next_command(&mut self) -> Result<Option<Command>, IpcError> {
+        let s = self.commands.oldest()?;
+        self.pending = s.is_some();
+        self.checked(s)
+    }
+
+    /// Whether the last [`next_command`](Self::next_command) took a sample (more may wait).
+    pub fn pending(&self) -> bool {
+        self.pending
+    }
+
+    fn checked(
+        &mut self,
+        s: Option<iceoryx2::sample::Sample<Svc, CommandSample, crate::msg::Stamp>>,
+    ) -> Result<Option<Command>, IpcError> {
+        let Some(s) = s else {
             return Ok(None);
         };
         let c = Command {

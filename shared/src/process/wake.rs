@@ -37,6 +37,12 @@ impl Waker {
         }
     }
 
+    /// How this loop wakes.
+    #[inline]
+    pub fn mode(&self) -> Wake {
+        self.wake
+    }
+
     /// The next sample is due at `due_ns` (hybrid: sleep until `spin_margin` before it).
     #[inline]
     pub fn expect(&mut self, due_ns: u64) {

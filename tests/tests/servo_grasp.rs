@@ -1,0 +1,87 @@
+//! The five-finger grasp on one emulated Maestro through one servo bridge, as a user would run
+//! it the day plant-sim is swapped for servos: in lockstep every finger's twin equals the
+//! finger alone bit for bit (so `hand sim`), and in realtime the bridge takes every finger's
+//! command of every period; the shipped channel table reaches the grasp with no clipped frame.
+
+use std::path::Path;
+
+use hand_tests::{config_copy, hand_output, scratch};
+
+const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
+
+/// `hand run --emulated-board` of `cfg` in `mode` into `out`.
+fn run(cfg: &str, mode: &str, prefix: &str, out: &Path) {
+    let o = hand_output(&[
+        "run",
+        "--emulated-board",
+        "--mode",
+        mode,
+        "--prefix",
+        prefix,
+        "--config",
+        cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "hand run --mode {mode} failed");
+}
+
+/// The bridge's count of commands lost (the last state's `commands_lost` column).
+fn commands_lost(state_csv: &Path) -> u64 {
+    let text = std::fs::read_to_string(state_csv).unwrap();
+    let mut lines = text.lines();
+    let at = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "commands_lost")
+        .unwrap();
+    let last = lines.last().unwrap();
+    last.split(',').nth(at).unwrap().parse().unwrap()
+}
+
+#[test]
+fn the_grasp_through_the_bridge_equals_the_simulation_and_loses_no_command() {
+    let dir = scratch("servo-grasp");
+    let cfg = config_copy(&dir, "hand-grasp", 4.0);
+    std::fs::copy(
+        hand_tests::root().join("configs/hand-grasp.csv"),
+        dir.join("hand-grasp.csv"),
+    )
+    .unwrap();
+    let lockstep = dir.join("lockstep");
+    run(
+        &cfg,
+        "lockstep",
+        &format!("sgl-{}", std::process::id()),
+        &lockstep,
+    );
+    for finger in FINGERS {
+        hand_tests::assert_finger_alone_equals_the_hand(&cfg, finger, &lockstep, &dir.join(finger));
+        assert_eq!(
+            commands_lost(&lockstep.join(finger).join("state.csv")),
+            0,
+            "{finger}"
+        );
+    }
+    let realtime = dir.join("realtime");
+    let cfg10 = config_copy(&dir, "hand-grasp", 10.0);
+    run(
+        &cfg10,
+        "realtime",
+        &format!("sgr-{}", std::process::id()),
+        &realtime,
+    );
+    for finger in FINGERS {
+        let lost = commands_lost(&realtime.join(finger).join("state.csv"));
+        let s = hand_tests::summary(&realtime.join(finger));
+        let misses: u64 = s["streams"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|st| st["deadline_misses"].as_u64().unwrap_or(0))
+            .sum();
+        println!("{finger}: {lost} commands lost at the bridge, {misses} deadline misses");
+        assert_eq!(lost, 0, "{finger}: the bridge lost commands: {s}");
+    }
+}
