@@ -297,4 +297,108 @@ mod tests {
         let s = b.safe_frame();
         assert_eq!(s.output, shared::msg::OutputState::SAFE);
     }
+
+    /// The largest change of any channel's pulse between consecutive frames, among frames
+    /// that drive the servo (a released channel, pulse 0, is not a position).
+    fn largest_step(frames: &[Frame]) -> f64 {
+        frames
+            .windows(2)
+            .flat_map(|w| w[0].pulses().iter().zip(w[1].pulses()))
+            .filter(|((_, a), (_, b))| *a > 0.0 && *b > 0.0)
+            .map(|((_, a), (_, b))| (b - a).abs())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn outputs_come_back_at_their_rate_limit_after_a_hold_and_a_release() {
+        let cfg = cfg();
+        let mut b = Bridge::new(&cfg, 0);
+        let frame_ns = 20_000_000u64;
+        let limit = cfg.servo.channels[0].rate_limit.unwrap() * 0.02;
+        let mut frames = Vec::new();
+        let mut t = 0u64;
+        // Drive the twin far from neutral with a steady torque, tracking.
+        for k in 0..60u64 {
+            b.command(&command(k.min(900), 0.02), t);
+            if let Some((f, _)) = b.frame(t) {
+                frames.push(f);
+            }
+            t += frame_ns;
+        }
+        let away = frames.last().unwrap().pulses()[0].1;
+        assert!(
+            (away - 1520.0).abs() > 1.5 * limit,
+            "the twin moved: {away} µs"
+        );
+        // Silence: hold, then release; then commands again.
+        let quiet_from = t;
+        while t < quiet_from + 1_200_000_000 {
+            if let Some((f, _)) = b.frame(t) {
+                frames.push(f);
+            }
+            t += frame_ns;
+        }
+        assert!(frames
+            .last()
+            .unwrap()
+            .pulses()
+            .iter()
+            .all(|(_, p)| *p == 0.0));
+        let back = frames.len();
+        for k in 60..90u64 {
+            b.command(&command(k, 0.02), t);
+            if let Some((f, _)) = b.frame(t) {
+                frames.push(f);
+            }
+            t += frame_ns;
+        }
+        // The first pulse after the release is within a step of neutral, and no step is
+        // larger than the channel's rate limit allows over a frame.
+        let first = frames[back].pulses()[0].1;
+        assert!(
+            (first - 1520.0).abs() <= limit + 1e-9,
+            "first pulse {first}"
+        );
+        assert!(
+            largest_step(&frames) <= limit + 1e-9,
+            "{}",
+            largest_step(&frames)
+        );
+        assert!(frames[back..]
+            .iter()
+            .all(|f| f.output == shared::msg::OutputState::TRACK));
+    }
+
+    #[test]
+    fn a_channel_without_a_rate_limit_reengages_at_the_default_rate() {
+        let text = "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[run]\nduration = 1.0\n[[servo.channels]]\nchannel = 0\nweights = [1.0, 0.0]\ngain = 572.9577951308232\nneutral = 1520.0\nmin = 900.0\nmax = 2100.0\n[[servo.channels]]\nchannel = 1\nweights = [0.0, 1.0]\ngain = 572.9577951308232\nneutral = 1520.0\nmin = 900.0\nmax = 2100.0\n";
+        let cfg = shared::config::parse(text, std::path::Path::new("t.toml"), "t").unwrap();
+        let mut b = Bridge::new(&cfg, 0);
+        let frame_ns = 20_000_000u64;
+        let mut t = 0u64;
+        for k in 0..60u64 {
+            b.command(&command(k, 0.02), t);
+            let _ = b.frame(t);
+            t += frame_ns;
+        }
+        let away = b.twin().q[0] * 572.9577951308232 + 1520.0;
+        // 1.2 s without a command: released; then a command: the pulse starts from neutral and
+        // moves by at most the default re-engage rate per frame, not at once to the twin's.
+        let (released, _) = b.frame(t + 1_200_000_000).unwrap();
+        assert!(released.pulses().iter().all(|(_, p)| *p == 0.0));
+        t += 1_220_000_000;
+        b.command(&command(60, 0.0), t);
+        let (f, _) = b.frame(t).unwrap();
+        assert_eq!(f.output, shared::msg::OutputState::TRACK);
+        let step = REENGAGE_RATE * 0.02;
+        assert!(
+            (away - 1520.0).abs() > 2.0 * step,
+            "the twin moved: {away} µs"
+        );
+        assert!(
+            (f.pulses()[0].1 - 1520.0).abs() <= step + 1e-9,
+            "{:?}",
+            f.pulses()
+        );
+    }
 }
