@@ -113,6 +113,7 @@ class ServoSample(ctypes.Structure):
         ("output", _u32),
         ("channel", _u32 * MAX_CHANNELS),
         ("pulse_us", _f64 * MAX_CHANNELS),
+        ("excess_us", _f64 * MAX_CHANNELS),
         ("write_started_ns", _u64),
         ("write_done_ns", _u64),
         ("serial_failures", _u64),

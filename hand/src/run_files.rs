@@ -19,6 +19,9 @@ use crate::summary::SummaryAcc;
 use shared::sdre::Diagnostics;
 
 /// One sample on its way to disk.
+// By value, not boxed: records travel through a preallocated ring and must not allocate; the
+// servo frame is the largest (24 channels of pulses and excesses).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy)]
 pub enum Record {
     Ref(RefRow),

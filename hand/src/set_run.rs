@@ -406,7 +406,7 @@ fn record(
         );
         report.servo_outputs = extra
             .servo
-            .then(|| crate::sim_cmd::OutputTimes::of(&recorder.outputs, cfg.servo.frame_rate));
+            .then(|| crate::sim_cmd::OutputTimes::of(&recorder.outputs, cfg));
         report.memory = extra.memory.clone();
         report.restarts = extra.restarts.clone();
         write_summary(&dir, &report)?;

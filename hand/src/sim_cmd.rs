@@ -164,11 +164,39 @@ pub struct OutputTimes {
     /// `untracked_s` as a share of that span (0 to 1); above `servo.max_untracked` the run
     /// fails.
     pub untracked_share: f64,
+    /// Every channel: the written frames whose pulse was clipped at its limits.
+    pub channels: Vec<ChannelClipping>,
+}
+
+/// A channel's clipped frames in a run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ChannelClipping {
+    pub channel: u32,
+    pub finger: String,
+    pub frames_at_min: u64,
+    pub frames_at_max: u64,
+    /// The largest excess of the pulse asked over the limit, µs and in the channel's angle.
+    pub largest_excess_us: f64,
+    pub largest_excess_rad: f64,
 }
 
 impl OutputTimes {
-    pub fn of(c: &crate::recorder::OutputCounts, frame_rate: f64) -> Self {
-        let period = 1.0 / frame_rate;
+    pub fn of(c: &crate::recorder::OutputCounts, cfg: &shared::config::Config) -> Self {
+        let period = 1.0 / cfg.servo.frame_rate;
+        let channels = cfg
+            .servo
+            .channels
+            .iter()
+            .zip(&c.clip)
+            .map(|(m, k)| ChannelClipping {
+                channel: m.channel as u32,
+                finger: cfg.finger_name.clone(),
+                frames_at_min: k.at_min,
+                frames_at_max: k.at_max,
+                largest_excess_us: k.largest_us,
+                largest_excess_rad: k.largest_us / m.gain,
+            })
+            .collect();
         let span = match c.frames {
             0 => 0.0,
             _ => c.last_ns.saturating_sub(c.first_ns) as f64 * 1e-9 + period,
@@ -185,6 +213,7 @@ impl OutputTimes {
             silent_s: (span - covered).max(0.0),
             untracked_s: untracked,
             untracked_share: if span > 0.0 { untracked / span } else { 0.0 },
+            channels,
         }
     }
 }
@@ -267,6 +296,17 @@ impl Report {
                 o.track_s, o.hold_s, o.safe_s, o.frames, o.frames_not_written, o.silent_s,
                 o.untracked_s, 100.0 * o.untracked_share
             );
+            for c in o
+                .channels
+                .iter()
+                .filter(|c| c.frames_at_min + c.frames_at_max > 0)
+            {
+                println!(
+                    "servo channel {} ({}): clipped in {} frames at its min and {} at its max, by up to {:.0} µs ({:.1}°)",
+                    c.channel, c.finger, c.frames_at_min, c.frames_at_max,
+                    c.largest_excess_us, c.largest_excess_rad.to_degrees()
+                );
+            }
         }
         for r in &self.restarts {
             println!(

@@ -9,7 +9,7 @@ use shared::plant::Plant;
 
 use crate::failsafe::{safe_pulses, FailSafe, Output};
 use crate::feedback::{measure, Rejected};
-use crate::mapping::{pulse, RateLimiter};
+use crate::mapping::{excess, raw_pulse, RateLimiter};
 use crate::serial_line::{Frame, Written};
 
 /// What became of a command.
@@ -46,6 +46,10 @@ pub struct Bridge<'c> {
     reengaging: Vec<bool>,
     last_safe: Vec<Option<f64>>,
     pulses: Vec<(u8, f64)>,
+    /// Per channel of the frame being made, how far its asked pulse lay past its limits (µs).
+    excess: Vec<f64>,
+    /// Each channel's excess in the last tracking frame (what a held frame repeats).
+    last_excess: Vec<f64>,
     frame_index: u64,
     frame_ns: u64,
     frame_ms: u32,
@@ -80,6 +84,8 @@ impl<'c> Bridge<'c> {
             reengaging: vec![false; channels],
             last_safe: vec![None; channels],
             pulses: Vec::with_capacity(channels),
+            excess: Vec::with_capacity(channels),
+            last_excess: vec![0.0; channels],
             frame_index: 0,
             frame_ns: (1e9 / cfg.servo.frame_rate) as u64,
             frame_ms: (1e3 / cfg.servo.frame_rate).round() as u32,
@@ -158,6 +164,7 @@ impl<'c> Bridge<'c> {
         let quiet = now_ns.saturating_sub(self.last_cmd_ns);
         let (output, before) = self.failsafe.update(quiet);
         self.pulses.clear();
+        self.excess.clear();
         if output == Output::Track && before.is_some() {
             self.reengage(before == Some(Output::Silent));
         }
@@ -165,6 +172,10 @@ impl<'c> Bridge<'c> {
             self.track_pulses();
         } else {
             safe_pulses(self.cfg, &self.last_safe, output, &mut self.pulses);
+            // A held pulse that was clipped is still at its limit; a released one is not.
+            let held = output == Output::Hold;
+            self.excess
+                .extend(self.last_excess.iter().map(|e| if held { *e } else { 0.0 }));
         }
         Some((self.make_frame(output), before.map(|b| (b, output, quiet))))
     }
@@ -194,6 +205,7 @@ impl<'c> Bridge<'c> {
     /// The safe frame every way out ends with (released or parked).
     pub fn safe_frame(&mut self) -> Frame {
         self.pulses.clear();
+        self.excess.clear();
         safe_pulses(self.cfg, &self.last_safe, Output::Silent, &mut self.pulses);
         self.make_frame(Output::Silent)
     }
@@ -213,15 +225,20 @@ impl<'c> Bridge<'c> {
             .zip(&mut self.limiters)
             .zip(self.last_safe.iter_mut().zip(&mut self.reengaging))
         {
-            match pulse(c, &q[..n]) {
-                Some(target) => {
+            match raw_pulse(c, &q[..n]) {
+                Some(raw) => {
+                    self.excess.push(excess(c, raw));
+                    let target = raw.clamp(c.min, c.max);
                     let limit = c.rate_limit.or(r.then_some(REENGAGE_RATE));
                     let p = lim.step(target, dt, limit);
                     *r &= p != target;
                     *safe = Some(p);
                     self.pulses.push((c.channel, p));
                 }
-                None => self.pulses.push((c.channel, safe.unwrap_or(c.neutral))),
+                None => {
+                    self.excess.push(0.0);
+                    self.pulses.push((c.channel, safe.unwrap_or(c.neutral)))
+                }
             }
         }
     }
@@ -234,9 +251,16 @@ impl<'c> Bridge<'c> {
             output: out.code(),
             channels: c,
             pulses: [(0, 0.0); MAX_CHANNELS],
+            excess_us: [0.0; MAX_CHANNELS],
             frame_ms: self.frame_ms,
         };
         f.pulses[..c].copy_from_slice(&self.pulses[..c]);
+        let e = self.excess.len().min(c);
+        f.excess_us[..e].copy_from_slice(&self.excess[..e]);
+        if out == Output::Track {
+            let n = e.min(self.last_excess.len());
+            self.last_excess[..n].copy_from_slice(&self.excess[..n]);
+        }
         self.frame_index += 1;
         f
     }

@@ -109,6 +109,7 @@ impl<'c> HandBridge<'c> {
         let (start, len) = self.channels[i];
         let len = len.min(MAX_CHANNELS.saturating_sub(start)).min(f.channels);
         m.pulses[start..start + len].copy_from_slice(&f.pulses[..len]);
+        m.excess_us[start..start + len].copy_from_slice(&f.excess_us[..len]);
         m.channels = m.channels.max(start + len);
         // The frame's own state is the least safe finger's (tracking beats holding).
         m.output = OutputState(m.output.0.min(f.output.0));
@@ -125,6 +126,7 @@ impl<'c> HandBridge<'c> {
         let (start, len) = self.channels[i];
         let len = len.min(w.frame.channels.saturating_sub(start));
         out.frame.pulses[..len].copy_from_slice(&w.frame.pulses[start..start + len]);
+        out.frame.excess_us[..len].copy_from_slice(&w.frame.excess_us[start..start + len]);
         out.frame.channels = len;
         let slot = (w.frame.frame % PARTS_RING as u64) as usize;
         if let Some(p) = self.parts[slot].get(i) {

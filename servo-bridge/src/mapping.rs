@@ -23,9 +23,26 @@ pub fn reading_of_pulse(c: &ChannelMap, pulse: f64) -> Option<f64> {
 
 /// The clamped pulse (µs) for joint angles `q`; `None` if anything is not finite.
 pub fn pulse(c: &ChannelMap, q: &[f64]) -> Option<f64> {
+    raw_pulse(c, q).map(|p| p.clamp(c.min, c.max))
+}
+
+/// The pulse (µs) the mapping asks for `q` before the limits clamp it.
+pub fn raw_pulse(c: &ChannelMap, q: &[f64]) -> Option<f64> {
     let angle: f64 = c.weights.iter().zip(q).map(|(w, q)| w * q).sum::<f64>() + c.offset;
     let p = c.neutral + c.direction * c.gain * angle;
-    p.is_finite().then(|| p.clamp(c.min, c.max))
+    p.is_finite().then_some(p)
+}
+
+/// How far (µs) the asked pulse `raw` lies past the channel's limits: below `min` negative,
+/// above `max` positive, 0 within.
+pub fn excess(c: &ChannelMap, raw: f64) -> f64 {
+    if raw > c.max {
+        raw - c.max
+    } else if raw < c.min {
+        raw - c.min
+    } else {
+        0.0
+    }
 }
 
 /// Rate limiting of one channel's pulse.

@@ -32,6 +32,7 @@ fn publish_frame(outlet: &mut Outlet<ServoSample>, w: &Written) -> Result<(), ip
         for (i, (ch, p)) in f.pulses().iter().enumerate() {
             s.channel[i] = *ch as u32;
             s.pulse_us[i] = *p;
+            s.excess_us[i] = f.excess_us[i];
         }
         s.write_started_ns = started;
         s.write_done_ns = done;

@@ -25,6 +25,9 @@ pub struct Frame {
     pub output: shared::msg::OutputState,
     pub channels: usize,
     pub pulses: [(u8, f64); MAX_CHANNELS],
+    /// Per channel, how far the asked pulse lay past its limits (µs; see
+    /// [`crate::mapping::excess`]), 0 within them and in safe frames.
+    pub excess_us: [f64; MAX_CHANNELS],
     pub frame_ms: u32,
 }
 
@@ -331,6 +334,7 @@ mod tests {
             output: shared::msg::OutputState::TRACK,
             channels: 1,
             pulses,
+            excess_us: [0.0; MAX_CHANNELS],
             frame_ms: 20,
         }
     }

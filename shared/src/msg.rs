@@ -249,6 +249,9 @@ pub struct ServoSample {
     /// Channel numbers and pulse widths (µs; 0 releases the channel).
     pub channel: [u32; MAX_CHANNELS],
     pub pulse_us: [f64; MAX_CHANNELS],
+    /// Per channel, how far the pulse the mapping asked lay past the channel's limits (µs;
+    /// below `min` negative, above `max` positive, 0 within): the pulse written was clipped.
+    pub excess_us: [f64; MAX_CHANNELS],
     /// CLOCK_MONOTONIC ns around the serial write (write and flush); both 0 when the frame did
     /// not reach the port (port down).
     pub write_started_ns: u64,
@@ -290,7 +293,7 @@ mod tests {
         );
         assert_eq!(
             std::mem::size_of::<ServoSample>(),
-            8 * 2 + 8 + 12 * MAX_CHANNELS + 24
+            8 * 2 + 8 + 20 * MAX_CHANNELS + 24
         );
     }
 }

@@ -99,6 +99,7 @@ fn layouts() -> Vec<Layout> {
             output,
             channel,
             pulse_us,
+            excess_us,
             write_started_ns,
             write_done_ns,
             serial_failures

@@ -83,5 +83,74 @@ fn the_grasp_through_the_bridge_equals_the_simulation_and_loses_no_command() {
             .sum();
         println!("{finger}: {lost} commands lost at the bridge, {misses} deadline misses");
         assert_eq!(lost, 0, "{finger}: the bridge lost commands: {s}");
+        // No channel of the shipped table is ever clipped.
+        let channels = s["servo_outputs"]["channels"].as_array().unwrap();
+        assert!(!channels.is_empty());
+        for ch in channels {
+            assert_eq!(ch["frames_at_min"], 0, "{finger}: {ch}");
+            assert_eq!(ch["frames_at_max"], 0, "{finger}: {ch}");
+        }
     }
+}
+
+#[test]
+fn the_grasp_on_the_default_table_is_refused_and_runs_clipped_when_allowed() {
+    let dir = scratch("servo-grasp-clip");
+    let text = std::fs::read_to_string(hand_tests::root().join("configs/hand-grasp.toml"))
+        .unwrap()
+        .replace("duration = 10.0", "duration = 4.0");
+    let default_table = &text[..text.find("\n[servo]").unwrap()];
+    std::fs::copy(
+        hand_tests::root().join("configs/hand-grasp.csv"),
+        dir.join("hand-grasp.csv"),
+    )
+    .unwrap();
+    let refused = dir.join("refused.toml");
+    std::fs::write(&refused, default_table).unwrap();
+    let o = hand_output(&["validate", refused.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("channel 3 (finger index, joint 2)"), "{err}");
+    let clipped = dir.join("clipped.toml");
+    std::fs::write(
+        &clipped,
+        format!("{default_table}\n[servo]\nallow_clipping = true\n"),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    run(
+        clipped.to_str().unwrap(),
+        "realtime",
+        &format!("sgc-{}", std::process::id()),
+        &out,
+    );
+    // Per channel: the frames summary.json says were clipped at the max are the pulses the
+    // emulated board decoded at 2100 µs.
+    let board = std::fs::read_to_string(out.join("board.csv")).unwrap();
+    let mut clipped_channels = 0;
+    for finger in FINGERS {
+        let s = hand_tests::summary(&out.join(finger));
+        for ch in s["servo_outputs"]["channels"].as_array().unwrap() {
+            let c = ch["channel"].as_u64().unwrap();
+            let at_max = board
+                .lines()
+                .skip(1)
+                .filter(|l| {
+                    let f: Vec<&str> = l.split(',').collect();
+                    f[1] == c.to_string() && f[2].parse::<f64>().unwrap() == 2100.0
+                })
+                .count() as u64;
+            assert_eq!(
+                ch["frames_at_max"].as_u64().unwrap(),
+                at_max,
+                "{finger}: {ch}"
+            );
+            assert_eq!(ch["frames_at_min"], 0, "{finger}: {ch}");
+            clipped_channels += (at_max > 0) as usize;
+        }
+    }
+    assert_eq!(
+        clipped_channels, 8,
+        "index, middle, ring and little: joints 1 and 2"
+    );
 }

@@ -108,9 +108,21 @@ pub(super) fn stages() -> Vec<Stage> {
     ]
 }
 
+/// One channel's written frames whose pulse was clipped at a limit, and the largest excess.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ChannelClip {
+    pub channel: u32,
+    pub at_min: u64,
+    pub at_max: u64,
+    /// The largest |excess| of the asked pulse over the limit (µs).
+    pub largest_us: f64,
+}
+
 /// Frames of each output state, and frames that never reached the board.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct OutputCounts {
+    /// Per channel of the frames (in their order), the clipped frames that were written.
+    pub clip: [ChannelClip; shared::msg::MAX_CHANNELS],
     pub track: u64,
     pub hold: u64,
     pub safe: u64,
@@ -137,6 +149,17 @@ impl OutputCounts {
         self.track_not_written += (unwritten && s.output == OutputState::TRACK) as u64;
         if self.first_ns == 0 {
             self.first_ns = published_ns;
+        }
+        let used = (s.channels as usize).min(shared::msg::MAX_CHANNELS);
+        for (i, c) in self.clip[..used].iter_mut().enumerate() {
+            c.channel = s.channel[i];
+            let e = s.excess_us[i];
+            if unwritten || e == 0.0 {
+                continue;
+            }
+            c.at_min += (e < 0.0) as u64;
+            c.at_max += (e > 0.0) as u64;
+            c.largest_us = c.largest_us.max(e.abs());
         }
         self.last_ns = published_ns;
     }
@@ -171,7 +194,8 @@ mod tests {
         for _ in 0..10 {
             frame(&mut c, &mut t, OutputState::SAFE, true);
         }
-        let o = crate::sim_cmd::OutputTimes::of(&c, 50.0);
+        let cfg = shared::config::builtin_default();
+        let o = crate::sim_cmd::OutputTimes::of(&c, &cfg);
         // Span: 280 frame periods; tracked and written: 115 frames.
         assert!((o.silent_s - 3.0).abs() < 1e-9, "{o:?}");
         assert!((o.untracked_s - 165.0 * 0.02).abs() < 1e-9, "{o:?}");
