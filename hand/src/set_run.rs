@@ -157,7 +157,12 @@ pub fn processes_with(
         restarts: restarts.records,
     };
     let reports = record(hand, out, &mut recorders, extra)?;
-    let max_untracked = cfg.servo.max_untracked;
+    // Enforced in realtime only: lockstep runs at the machine's pace, so its servo frames hold
+    // whenever the chain is slower than the wall clock; that is reported, not a failure.
+    let max_untracked = match cfg.mode {
+        shared::config::Mode::Realtime => cfg.servo.max_untracked,
+        shared::config::Mode::Lockstep => f64::INFINITY,
+    };
     conclude(
         end,
         reports,

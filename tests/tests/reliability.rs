@@ -221,6 +221,45 @@ fn a_stopped_bridge_is_caught_by_the_watchdog_which_writes_the_safe_frame() {
     assert!(s["servo_outputs"]["frames"].as_u64().unwrap() > 10, "{s}");
 }
 
+/// A controller stopped for 0.8 s of a 3 s run: the bridge holds the outputs meanwhile, and
+/// the realtime run fails over `servo.max_untracked` (10 %), naming the finger and the share;
+/// in lockstep, which runs at the machine's pace, the same stop is reported only.
+#[test]
+fn outputs_held_too_long_fail_a_realtime_run_and_are_reported_in_lockstep() {
+    let dir = scratch("untracked");
+    let cfg = config(&dir, "thumb-sine", 3.0);
+    for mode in ["realtime", "lockstep"] {
+        let prefix = format!("ut-{mode}-{}", std::process::id());
+        let out = dir.join(mode);
+        let run = hand_set(
+            &["run", "--emulated-board", "--mode", mode],
+            &cfg,
+            &prefix,
+            &out,
+        );
+        let controller = wait_for("controller", &prefix);
+        wait_for_rows(&out, 300);
+        signal(controller, libc::SIGSTOP);
+        std::thread::sleep(Duration::from_millis(800));
+        signal(controller, libc::SIGCONT);
+        let o = run.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        let s = hand_tests::summary(&out);
+        let held = s["servo_outputs"]["hold_s"].as_f64().unwrap();
+        assert!(held >= 0.5, "{mode}: held {held} s");
+        if mode == "realtime" {
+            assert_eq!(o.status.code(), Some(1), "{stderr}");
+            assert!(
+                stderr.contains("finger thumb: the servo outputs were not tracking for")
+                    && stderr.contains("over servo.max_untracked = 10 %"),
+                "{stderr}"
+            );
+        } else {
+            assert!(o.status.success(), "{stderr}");
+        }
+    }
+}
+
 /// A realtime configuration that restarts a failed controller, at most `budget` times a minute.
 fn restarting(dir: &Path, duration: f64, budget: u32) -> String {
     let cfg = config(dir, "thumb-sine-preview", duration);

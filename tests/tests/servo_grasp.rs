@@ -40,6 +40,29 @@ fn commands_lost(state_csv: &Path) -> u64 {
     last.split(',').nth(at).unwrap().parse().unwrap()
 }
 
+/// The pulses of each channel in the frames of `servo.csv` that reached the board.
+fn written_pulses(servo_csv: &Path) -> std::collections::HashMap<u64, Vec<f64>> {
+    let text = std::fs::read_to_string(servo_csv).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let done = head.iter().position(|c| *c == "write_done_ns").unwrap();
+    let mut out = std::collections::HashMap::<u64, Vec<f64>>::new();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[done] == "0" {
+            continue;
+        }
+        for (name, v) in head.iter().zip(&f) {
+            if let Some(c) = name.strip_prefix("ch").and_then(|n| n.strip_suffix("_us")) {
+                out.entry(c.parse().unwrap())
+                    .or_default()
+                    .push(v.parse().unwrap());
+            }
+        }
+    }
+    out
+}
+
 #[test]
 fn the_grasp_through_the_bridge_equals_the_simulation_and_loses_no_command() {
     let dir = scratch("servo-grasp");
@@ -124,27 +147,38 @@ fn the_grasp_on_the_default_table_is_refused_and_runs_clipped_when_allowed() {
         &format!("sgc-{}", std::process::id()),
         &out,
     );
-    // Per channel: the frames summary.json says were clipped at the max are the pulses the
-    // emulated board decoded at 2100 µs.
+    // Per channel: the frames summary.json says were clipped at the max are the written frames
+    // of servo.csv whose pulse is the limit itself, and the emulated board decoded at 2100 µs
+    // exactly the written pulses that round to it in quarter-µs (a pulse just under the limit,
+    // not clipped, reaches the wire as the limit too).
     let board = std::fs::read_to_string(out.join("board.csv")).unwrap();
     let mut clipped_channels = 0;
     for finger in FINGERS {
         let s = hand_tests::summary(&out.join(finger));
+        let written = written_pulses(&out.join(finger).join("servo.csv"));
         for ch in s["servo_outputs"]["channels"].as_array().unwrap() {
             let c = ch["channel"].as_u64().unwrap();
-            let at_max = board
+            let pulses = &written[&c];
+            let decoded = board
                 .lines()
                 .skip(1)
                 .filter(|l| {
                     let f: Vec<&str> = l.split(',').collect();
                     f[1] == c.to_string() && f[2].parse::<f64>().unwrap() == 2100.0
                 })
-                .count() as u64;
+                .count();
+            let at_max = pulses.iter().filter(|p| **p == 2100.0).count();
+            let on_wire = pulses
+                .iter()
+                .filter(|p| (**p * 4.0).round() == 8400.0)
+                .count();
             assert_eq!(
                 ch["frames_at_max"].as_u64().unwrap(),
-                at_max,
+                at_max as u64,
                 "{finger}: {ch}"
             );
+            assert_eq!(decoded, on_wire, "{finger}: channel {c}");
+            assert!(pulses.iter().all(|p| *p <= 2100.0), "{finger}: channel {c}");
             assert_eq!(ch["frames_at_min"], 0, "{finger}: {ch}");
             clipped_channels += (at_max > 0) as usize;
         }

@@ -29,14 +29,7 @@ pub fn abscissa<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<f64> {
         return None;
     }
     let mut h = *a;
-    // nalgebra's balancing can scale forever on entries near the ends of the floating-point
-    // range (seen: a generated configuration hung here); such a matrix is taken unbalanced.
-    let tame = a
-        .iter()
-        .all(|v| *v == 0.0 || (1e-150..1e150).contains(&v.abs()));
-    if tame {
-        nalgebra::linalg::balancing::balance_parlett_reinsch(&mut h);
-    }
+    super::balance::balance(&mut h);
     hessenberg(&mut h);
     let mut wr = [0.0; N];
     hqr(&mut h, &mut wr)?;
@@ -339,7 +332,7 @@ mod tests {
             });
             let ours = abscissa(&a).unwrap();
             let mut b = a;
-            nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
+            super::super::balance::balance(&mut b);
             assert_eq!(abscissa_balanced(&b), Some(ours));
             let ev =
                 nalgebra::DMatrix::from_iterator(N, N, a.iter().copied()).complex_eigenvalues();

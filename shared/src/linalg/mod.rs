@@ -1,5 +1,6 @@
 //! The numerical core: LU, matrix exponential, Lyapunov and Riccati solvers on stack matrices.
 
+pub mod balance;
 pub mod care;
 pub mod eig;
 pub mod expm;

@@ -32,7 +32,7 @@ impl<const N: usize> Balanced<N> {
             return Err(SdreError::NotFinite("closed-loop matrix"));
         }
         let mut b = *acl;
-        let t = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
+        let t = crate::linalg::balance::balance(&mut b);
         Ok(Balanced { b, t })
     }
 
