@@ -53,8 +53,11 @@ pub enum Command {
     Run(crate::run_cmd::RunArgs),
     /// Set one servo channel to a pulse, or sweep it, for calibration by hand.
     Servo(crate::run_cmd::ServoArgs),
+    /// Fit a feedback servo's calibration line: sweep the channel, read its input, print its
+    /// `[[servo.channels]]` entry with `feedback = { input, at_min, at_max }`.
+    Calibrate(crate::calibrate::CalibrateArgs),
     /// An emulated servo board on a pseudo-terminal (for trying and testing the bridge).
-    EmulateBoard(crate::run_cmd::EmulateArgs),
+    EmulateBoard(crate::emulated::EmulateArgs),
     /// A long realtime run reported as a soak: memory of every process, samples lost,
     /// deadline misses (`soak.json`).
     Soak(crate::soak::SoakArgs),
@@ -170,7 +173,8 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Run(a) => crate::run_cmd::run(a),
         Command::Servo(a) => crate::run_cmd::servo(a),
-        Command::EmulateBoard(a) => crate::run_cmd::emulate(a),
+        Command::Calibrate(a) => crate::calibrate::calibrate(a),
+        Command::EmulateBoard(a) => crate::emulated::emulate(a),
     }
 }
 

@@ -18,6 +18,8 @@ pub enum Name {
     Joint(&'static str, usize),
     /// A servo channel's number.
     Channel(u32),
+    /// How far a servo channel's asked pulse lay past its limits (`ch<c>_excess_us`).
+    Excess(u32),
     /// A servo channel's number as a column of its own (`ch<i>`; the wire only).
     ChannelId(usize),
 }
@@ -28,6 +30,7 @@ impl std::fmt::Display for Name {
             Name::Fixed(s) => f.write_str(s),
             Name::Joint(s, j) => write!(f, "{s}{j}"),
             Name::Channel(c) => write!(f, "ch{c}_us"),
+            Name::Excess(c) => write!(f, "ch{c}_excess_us"),
             Name::ChannelId(i) => write!(f, "channel{i}"),
         }
     }
@@ -136,8 +139,9 @@ fn output_name(v: u32) -> &'static str {
     shared::msg::OutputState(v).name()
 }
 
-/// `servo.csv`: one row per frame the bridge wrote, with the pulse of every channel (the wire
-/// carries the channels' numbers before their pulses).
+/// `servo.csv`: one row per frame the bridge wrote, with the pulse of every channel, then how
+/// far each channel's asked pulse lay past its limits (0: not clipped; the wire carries the
+/// channels' numbers before their pulses).
 pub fn servo(r: &mut ServoRow, c: &mut impl Cols) {
     let s = &mut r.s;
     c.u64(Name::Fixed("seq"), &mut r.stamp.seq);
@@ -157,6 +161,10 @@ pub fn servo(r: &mut ServoRow, c: &mut impl Cols) {
     }
     for i in 0..used {
         c.f64(Name::Channel(s.channel[i]), &mut s.pulse_us[i]);
+    }
+    // Clipping marked per channel: 0 within the limits, else the excess (µs, signed).
+    for i in 0..used {
+        c.f64(Name::Excess(s.channel[i]), &mut s.excess_us[i]);
     }
 }
 

@@ -2,9 +2,11 @@
 
 pub mod bench;
 pub mod bridge_watch;
+pub mod calibrate;
 pub mod cli;
 pub mod columns;
 pub mod compare;
+pub mod emulated;
 pub mod failure;
 pub mod gateway;
 pub mod hand_summary;

@@ -1,16 +1,15 @@
 //! `hand run`: reference-gen, controller and the servo bridge (no plant-sim) in realtime mode,
 //! recorded and summarised like `hand sim`; `--emulated-board` puts a built-in emulated board on
 //! a pseudo-terminal in place of the hardware. Also `hand servo` (calibration by hand) and
-//! `hand emulate-board` (a standalone emulated board).
+//! `hand emulate-board` (`crate::emulated`).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{anyhow, Context};
 use clap::Args;
 use servo_bridge::board::Board;
-use servo_bridge::emulator::{pulse_of, BoardKind, BoardLog, EmulatedBoard};
+use servo_bridge::emulator::BoardKind;
 use shared::config::{self, Mode};
 use shared::process::ProcessKind;
 
@@ -38,74 +37,8 @@ pub struct RunArgs {
     /// servo frame rate of the wall clock).
     #[arg(long, default_value = "realtime")]
     pub mode: Mode,
-}
-
-/// Write what an emulated board received: one row per channel command.
-pub fn write_board_log(path: &Path, log: &BoardLog, channels: &[u8]) -> anyhow::Result<()> {
-    let mut w = std::io::BufWriter::new(
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-    );
-    writeln!(w, "received_ns,channel,pulse_us")?;
-    for (t, c) in &log.commands {
-        for ch in channels {
-            if let Some(p) = pulse_of(c, *ch) {
-                writeln!(w, "{t},{ch},{p}")?;
-            }
-        }
-    }
-    w.flush()?;
-    Ok(())
-}
-
-/// An emulated board of the configuration's kind on a pseudo-terminal linked at
-/// `out/board.tty`.
-pub fn start_emulated(cfg: &config::Config, out: &Path) -> Result<EmulatedBoard, Failure> {
-    let link = out.join("board.tty");
-    // Channels with a feedback potentiometer are wired to their inputs on the emulated board.
-    let wired = cfg
-        .servo
-        .channels
-        .iter()
-        .filter(|c| c.feedback.is_some())
-        .cloned()
-        .collect();
-    let b = EmulatedBoard::start_wired(cfg.servo.board, &link, wired)
-        .with_context(|| format!("starting the emulated board on {}", link.display()))
-        .map_err(runtime)?;
-    println!("emulated {:?} board on {}", cfg.servo.board, link.display());
-    Ok(b)
-}
-
-/// Write what the emulated board decoded to `out/board.csv` and print its summary.
-pub fn finish_emulated(b: &EmulatedBoard, cfg: &config::Config, out: &Path) -> Result<(), Failure> {
-    let log = b.snapshot();
-    let channels: Vec<u8> = cfg.servo.channels.iter().map(|c| c.channel).collect();
-    write_board_log(&out.join("board.csv"), &log, &channels).map_err(runtime)?;
-    let last: Vec<String> = channels
-        .iter()
-        .map(|ch| {
-            format!(
-                "{ch}: {}",
-                log.last_pulse(*ch)
-                    .map_or("—".into(), |p| format!("{p} µs"))
-            )
-        })
-        .collect();
-    let multi = if log.multiple_targets > 0 {
-        format!(
-            " (from {} Set Multiple Targets among them)",
-            log.multiple_targets
-        )
-    } else {
-        String::new()
-    };
-    println!(
-        "emulated board: {} commands decoded{multi}, {} bytes of garbage; last pulses {}",
-        log.commands.len(),
-        log.garbage,
-        last.join(", ")
-    );
-    Ok(())
+    #[command(flatten)]
+    pub servo_model: crate::emulated::ModelArgs,
 }
 
 /// The hand as the board sees it: the first finger's settings with every finger's channels.
@@ -169,7 +102,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         println!("{}", crate::sim_cmd::describe_config(f));
     }
     let emulated = if args.emulated_board {
-        Some(start_emulated(&cfg, &out)?)
+        Some(crate::emulated::start(&cfg, &out, &args.servo_model)?)
     } else {
         None
     };
@@ -179,7 +112,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     let result =
         crate::set_run::processes_with(&hand, &out, ProcessKind::ServoBridge, Some(port), &lock);
     if let Some(b) = &emulated {
-        finish_emulated(b, &cfg, &out)?;
+        crate::emulated::finish(b, &cfg, &out)?;
     }
     crate::sim_cmd::plot_fingers(&hand, &out);
     result.map(|_| ())
@@ -290,40 +223,5 @@ pub fn servo(a: ServoArgs) -> Result<(), Failure> {
         b.write_frame(&[(channel, p)], 20).map_err(runtime)?;
         println!("channel {channel} set to {p} µs");
     }
-    Ok(())
-}
-
-#[derive(Debug, Args)]
-pub struct EmulateArgs {
-    /// maestro | ssc32.
-    #[arg(long, default_value = "maestro")]
-    pub board: BoardKind,
-    /// Where to put the symlink to the pseudo-terminal.
-    #[arg(long)]
-    pub link: PathBuf,
-    /// Write the decoded commands here when stopped (Ctrl-C / SIGTERM).
-    #[arg(long)]
-    pub log: PathBuf,
-    /// Channels to log.
-    #[arg(long, value_delimiter = ',', default_value = "0,1,2,3")]
-    pub channels: Vec<u8>,
-}
-
-/// `hand emulate-board`: an emulated board until Ctrl-C or SIGTERM.
-pub fn emulate(a: EmulateArgs) -> Result<(), Failure> {
-    let b = EmulatedBoard::start(a.board, &a.link).map_err(|e| match e.kind() {
-        std::io::ErrorKind::AlreadyExists => usage(anyhow!("--link: {e}")),
-        _ => runtime(anyhow!(
-            "starting the emulated board on {}: {e}",
-            a.link.display()
-        )),
-    })?;
-    crate::sim_cmd::install_handler()?;
-    println!("emulated {:?} board on {}", a.board, a.link.display());
-    let _ = std::io::stdout().flush();
-    while !crate::sim_cmd::interrupted() {
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    write_board_log(&a.log, &b.snapshot(), &a.channels).map_err(runtime)?;
     Ok(())
 }

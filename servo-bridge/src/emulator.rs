@@ -1,9 +1,11 @@
 //! An emulated servo board on a pseudo-terminal: it decodes what the bridge writes (Maestro
 //! compact protocol or SSC-32), answers Maestro's Get Errors and, for channels wired with a
-//! feedback potentiometer, Get Position on their input (the servo taken to sit at its last
-//! target), keeps every command with its
-//! CLOCK_MONOTONIC time, and can drop off the line and come back (the path is a symlink that is
-//! pointed at a fresh pseudo-terminal), so the bridge can be tested with no hardware.
+//! feedback potentiometer, Get Position on their input, keeps every command with its
+//! CLOCK_MONOTONIC time, the frame it belongs to and where the servo's horn was when it came,
+//! and can drop off the line and come back (the path is a symlink that is pointed at a fresh
+//! pseudo-terminal), so the bridge can be tested with no hardware. With a servo model
+//! ([`crate::servo_model`]) each channel's horn lags its target and the potentiometer reads the
+//! horn, quantised to 10 bits with noise; without one (ideal) the horn is on its last target.
 
 use std::fs::File;
 use std::io::{Read, Write};
@@ -17,6 +19,7 @@ use nix::fcntl::{fcntl, FcntlArg, FdFlag, OFlag};
 use nix::sys::termios;
 
 use crate::protocol::{ssc32_parse, BoardCommand, MaestroDecoder};
+use crate::servo_model::{Horn, Noise, ServoParams};
 use shared::clock::monotonic_ns;
 
 pub use shared::config::servo::BoardKind;
@@ -29,6 +32,12 @@ pub struct BoardLog {
     pub garbage: usize,
     /// Maestro Set Multiple Targets commands among them (each logged as its Set Targets).
     pub multiple_targets: u64,
+    /// Beside each command: the frame it belongs to (0, 1, …: a frame ends when a channel it
+    /// already set is set again, or with an SSC-32 group).
+    pub frames: Vec<u64>,
+    /// Beside each command: where the horns of the channels it sets were when it came (µs;
+    /// None before their first target).
+    pub horns: Vec<Vec<(u8, Option<f64>)>>,
 }
 
 impl BoardLog {
@@ -87,11 +96,23 @@ impl EmulatedBoard {
         Self::start_wired(kind, link, Vec::new())
     }
 
-    /// As [`start`](Self::start), with the channels whose `feedback` input the board answers.
+    /// As [`start`](Self::start), with the channels whose `feedback` input the board answers,
+    /// its horns ideal (on their last target).
     pub fn start_wired(
         kind: BoardKind,
         link: &Path,
         wired: Vec<shared::config::servo::ChannelMap>,
+    ) -> std::io::Result<Self> {
+        Self::start_modelled(kind, link, wired, None)
+    }
+
+    /// As [`start_wired`](Self::start_wired), every channel's servo following `model` (None:
+    /// ideal).
+    pub fn start_modelled(
+        kind: BoardKind,
+        link: &Path,
+        wired: Vec<shared::config::servo::ChannelMap>,
+        model: Option<ServoParams>,
     ) -> std::io::Result<Self> {
         let log = Arc::new(Mutex::new(BoardLog::default()));
         let stop = Arc::new(AtomicBool::new(false));
@@ -105,8 +126,9 @@ impl EmulatedBoard {
             online.clone(),
             link.to_path_buf(),
         );
+        let servos = Servos::new(wired, model);
         let thread = std::thread::spawn(move || {
-            serve(kind, master, slave, link2, log2, stop2, online2, wired)
+            serve(kind, master, slave, link2, log2, stop2, online2, servos)
         });
         Ok(EmulatedBoard {
             link: link.to_path_buf(),
@@ -180,22 +202,95 @@ fn set_nonblocking(f: &File) {
     }
 }
 
-/// The reading of `input`'s potentiometer: the wired channel's last target (µs, not released),
-/// its neutral before any.
-fn reading(log: &BoardLog, wired: &[shared::config::servo::ChannelMap], input: u8) -> u16 {
-    wired
-        .iter()
-        .find(|c| c.feedback.as_ref().is_some_and(|f| f.input == input))
-        .and_then(|c| {
-            let p = log
-                .commands
-                .iter()
-                .rev()
-                .find_map(|(_, cmd)| pulse_of(cmd, c.channel).filter(|p| *p > 0.0))
-                .unwrap_or(c.neutral);
-            crate::mapping::reading_of_pulse(c, p)
-        })
-        .map_or(0, |r| r as u16)
+/// The board's servos: a horn per channel, the channels wired to feedback inputs, the
+/// potentiometers' noise and the frame being received.
+struct Servos {
+    wired: Vec<shared::config::servo::ChannelMap>,
+    model: Option<ServoParams>,
+    horns: Vec<Horn>,
+    noise: Noise,
+    /// Frame index, and the channels set in it so far (a bit each).
+    frame: u64,
+    seen: u32,
+}
+
+impl Servos {
+    fn new(wired: Vec<shared::config::servo::ChannelMap>, model: Option<ServoParams>) -> Self {
+        // Ideal: no speed limit, lag, deadband, droop or noise.
+        let ideal = ServoParams {
+            speed_us_s: f64::INFINITY,
+            lag_s: 0.0,
+            deadband_us: 0.0,
+            droop_us: 0.0,
+            noise_counts: 0.0,
+        };
+        let p = model.unwrap_or(ideal);
+        Servos {
+            wired,
+            model,
+            horns: vec![Horn::new(p); 32],
+            noise: Noise::new(0x5eed),
+            frame: 0,
+            seen: 0,
+        }
+    }
+
+    /// Take a command at `now`: the frame it belongs to and where the horns it moves were.
+    fn take(&mut self, c: &BoardCommand, now: u64) -> (u64, Vec<(u8, Option<f64>)>) {
+        let moves: Vec<(u8, f64)> = match c {
+            BoardCommand::SetTarget {
+                channel,
+                quarter_us,
+            } => {
+                vec![(*channel, *quarter_us as f64 / 4.0)]
+            }
+            BoardCommand::Group { moves, .. } => {
+                moves.iter().map(|(ch, us)| (*ch, *us as f64)).collect()
+            }
+            _ => Vec::new(),
+        };
+        let group = matches!(c, BoardCommand::Group { .. });
+        let bits = moves
+            .iter()
+            .fold(0u32, |b, (ch, _)| b | 1 << (*ch as u32 % 32));
+        if group || self.seen & bits != 0 {
+            if self.seen != 0 {
+                self.frame += 1;
+            }
+            self.seen = 0;
+        }
+        self.seen |= bits;
+        let frame = self.frame;
+        let mut before = Vec::with_capacity(moves.len());
+        for (ch, us) in moves {
+            let h = &mut self.horns[ch as usize % 32];
+            before.push((ch, h.position(now)));
+            h.set_target(us, now);
+        }
+        if group {
+            self.frame += 1;
+            self.seen = 0;
+        }
+        (frame, before)
+    }
+
+    /// The reading of `input`'s potentiometer at `now`: the wired channel's horn (its neutral
+    /// before any target) through its calibration line, with noise, in 0..=1023.
+    fn reading(&mut self, input: u8, now: u64) -> u16 {
+        let Some(c) = self
+            .wired
+            .iter()
+            .find(|c| c.feedback.as_ref().is_some_and(|f| f.input == input))
+        else {
+            return 0;
+        };
+        let at = self.horns[c.channel as usize % 32]
+            .position(now)
+            .unwrap_or(c.neutral);
+        let sigma = self.model.map_or(0.0, |m| m.noise_counts);
+        let r = crate::mapping::line_reading(c, at).unwrap_or(0.0);
+        (r + sigma * self.noise.normal()).round().clamp(0.0, 1023.0) as u16
+    }
 }
 
 /// The commands in `bytes` (a Maestro's binary stream, or SSC-32 lines ended by `\r`) and the
@@ -237,7 +332,7 @@ fn serve(
     log: Arc<Mutex<BoardLog>>,
     stop: Arc<AtomicBool>,
     online: Arc<AtomicBool>,
-    wired: Vec<shared::config::servo::ChannelMap>,
+    mut servos: Servos,
 ) {
     let mut master = Some(master);
     let mut _slave = Some(slave);
@@ -281,11 +376,14 @@ fn serve(
                                 let _ = m.write_all(&[0, 0]);
                             }
                             BoardCommand::GetPosition { channel } => {
-                                let r = reading(&l, &wired, channel);
+                                let r = servos.reading(channel, now);
                                 let _ = m.write_all(&r.to_le_bytes());
                             }
                             _ => {}
                         }
+                        let (frame, horns) = servos.take(&c, now);
+                        l.frames.push(frame);
+                        l.horns.push(horns);
                         l.commands.push((now, c));
                     }
                 }

@@ -21,5 +21,6 @@ pub mod mapping;
 pub mod protocol;
 pub mod run;
 pub mod serial_line;
+pub mod servo_model;
 
 pub use run::run;

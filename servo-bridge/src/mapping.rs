@@ -16,9 +16,13 @@ pub fn angle_of_reading(c: &ChannelMap, reading: f64) -> Option<f64> {
 /// The reading a feedback potentiometer gives with the servo at `pulse` (what an emulated
 /// board answers), 0 to 1023.
 pub fn reading_of_pulse(c: &ChannelMap, pulse: f64) -> Option<f64> {
+    line_reading(c, pulse).map(|r| r.round().clamp(0.0, 1023.0))
+}
+
+/// The calibration line's reading at `pulse`, neither rounded nor clamped.
+pub fn line_reading(c: &ChannelMap, pulse: f64) -> Option<f64> {
     let f = c.feedback.as_ref()?;
-    let r = f.at_min + (pulse - c.min) / (c.max - c.min) * (f.at_max - f.at_min);
-    Some(r.round().clamp(0.0, 1023.0))
+    Some(f.at_min + (pulse - c.min) / (c.max - c.min) * (f.at_max - f.at_min))
 }
 
 /// The clamped pulse (µs) for joint angles `q`; `None` if anything is not finite.

@@ -113,7 +113,9 @@ fn hand_run_on_the_emulated_board_tracks_like_the_simulation() {
             "write_done_ns",
             "serial_failures",
             "ch0_us",
-            "ch1_us"
+            "ch1_us",
+            "ch0_excess_us",
+            "ch1_excess_us"
         ]
     );
     let frames: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();

@@ -71,13 +71,13 @@ fn one_frame_carries_every_finger_and_lockstep_equals_each_finger_alone() {
         .lines()
         .next()
         .unwrap()
-        .ends_with("ch0_us,ch1_us"));
+        .ends_with("ch0_us,ch1_us,ch0_excess_us,ch1_excess_us"));
     assert!(std::fs::read_to_string(&index)
         .unwrap()
         .lines()
         .next()
         .unwrap()
-        .ends_with("ch2_us,ch3_us,ch4_us"));
+        .ends_with("ch2_us,ch3_us,ch4_us,ch2_excess_us,ch3_excess_us,ch4_excess_us"));
     let frames = column(&thumb, "frame");
     // Frames come at the servo frame rate in wall time; a lockstep run is faster than that.
     assert!(frames.len() >= 3, "{} frames", frames.len());

@@ -240,10 +240,10 @@ fn run_set(
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating {}", out.display()))
         .map_err(crate::failure::runtime)?;
-    let board = crate::run_cmd::start_emulated(cfg, out)?;
+    let board = crate::emulated::start(cfg, out, &Default::default())?;
     let port = board.link.display().to_string();
     let r = crate::set_run::processes_with(hand, out, plant, Some(port), lock);
-    crate::run_cmd::finish_emulated(&board, cfg, out)?;
+    crate::emulated::finish(&board, cfg, out)?;
     r
 }
 

@@ -134,22 +134,31 @@ fn status_lines<'a>(st: &MonitorState, live: &Liveness, header: &str) -> Vec<Lin
             shared::msg::OutputState::HOLD => ("hold", Color::Yellow),
             _ => ("safe", Color::Red),
         };
-        let pulses: Vec<String> = sv
-            .pulses
-            .iter()
-            .map(|(c, p)| format!("ch{c} {p:.1} µs"))
-            .collect();
-        lines.push(Line::from(vec![
+        let mut spans = vec![
             Span::raw("servo "),
             Span::styled(what, Style::default().fg(colour)),
-            Span::raw(format!(
-                "  {}  frames {}  serial write {}  serial failures {}",
-                pulses.join("  "),
-                sv.frames,
-                sv.write_us.map_or("—".into(), |w| format!("{w:.1} µs")),
-                sv.serial_failures
-            )),
-        ]));
+        ];
+        // A clipping channel in red with its excess (▲ at its max, ▼ at its min).
+        for (i, (c, p)) in sv.pulses.iter().enumerate() {
+            let e = sv.excess.get(i).copied().unwrap_or(0.0);
+            if e == 0.0 {
+                spans.push(Span::raw(format!("  ch{c} {p:.1} µs")));
+            } else {
+                let mark = if e > 0.0 { '▲' } else { '▼' };
+                spans.push(Span::styled(
+                    format!("  ch{c} {p:.1} µs {mark}clipped {e:+.0} µs"),
+                    Style::default().fg(Color::Red),
+                ));
+            }
+        }
+        spans.push(Span::raw(format!(
+            "  frames {} (clipped {})  serial write {}  serial failures {}",
+            sv.frames,
+            sv.clipped_frames,
+            sv.write_us.map_or("—".into(), |w| format!("{w:.1} µs")),
+            sv.serial_failures
+        )));
+        lines.push(Line::from(spans));
     }
     lines
 }

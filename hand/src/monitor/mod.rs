@@ -426,7 +426,8 @@ mod tests {
         f.channels = 2;
         f.output = shared::msg::OutputState::HOLD;
         f.channel[..2].copy_from_slice(&[0, 3]);
-        f.pulse_us[..2].copy_from_slice(&[1520.0, 1733.25]);
+        f.pulse_us[..2].copy_from_slice(&[1520.0, 2100.0]);
+        f.excess_us[..2].copy_from_slice(&[0.0, 170.4]);
         f.write_started_ns = 1_000_000;
         f.write_done_ns = 1_021_500;
         st.on_servo(&Stamp::default(), &f);
@@ -436,8 +437,8 @@ mod tests {
             "● servo-bridge",
             "servo hold",
             "ch0 1520.0 µs",
-            "ch3 1733.2 µs",
-            "frames 42",
+            "ch3 2100.0 µs ▲clipped +170 µs",
+            "frames 42 (clipped 1)",
             "serial write 21.5 µs",
             "serial failures 0",
         ] {

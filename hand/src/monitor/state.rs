@@ -19,6 +19,11 @@ pub struct ServoView {
     pub output: shared::msg::OutputState,
     /// (channel, µs) of the newest frame.
     pub pulses: Vec<(u32, f64)>,
+    /// Beside each pulse: how far its asked pulse lay past the channel's limits (µs; 0 not
+    /// clipped).
+    pub excess: Vec<f64>,
+    /// Frames so far with a clipped channel.
+    pub clipped_frames: u64,
     /// Serial write and flush of the newest frame that reached the port (µs).
     pub write_us: Option<f64>,
     pub serial_failures: u64,
@@ -152,6 +157,10 @@ impl MonitorState {
                 .copied()
                 .zip(s.used_pulses().iter().copied()),
         );
+        let used = s.used_pulses().len();
+        v.excess.clear();
+        v.excess.extend_from_slice(&s.excess_us[..used]);
+        v.clipped_frames += v.excess.iter().any(|e| *e != 0.0) as u64;
         if s.write_done_ns != 0 && s.write_done_ns >= s.write_started_ns {
             v.write_us = Some((s.write_done_ns - s.write_started_ns) as f64 / 1e3);
         }
