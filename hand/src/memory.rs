@@ -58,7 +58,9 @@ impl MemoryWatch {
                     pid: *pid,
                     rss_start_kib: *start,
                     rss_end_kib: rss,
-                    rss_peak_kib: peak,
+                    // The kernel's counters are per-CPU caches: the high-water mark can read a
+                    // little below an RSS sampled earlier, which it cannot be.
+                    rss_peak_kib: peak.max(rss).max(*start),
                 })
             })
             .collect()

@@ -81,6 +81,13 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
                     args.config.display()
                 )));
             }
+            // A path that is no serial line (a file, /dev/null) is refused here too.
+            if let Err(e) = Board::open(cfg.servo.board, p, cfg.servo.baud) {
+                return Err(usage(anyhow!(
+                    "cannot open serial port {p}: {e} (is it the board's serial line? set servo.port in {} or pass --port)",
+                    args.config.display()
+                )));
+            }
             Some(p.clone())
         }
         (false, None, None) => {

@@ -18,7 +18,7 @@ pub struct SoakArgs {
     /// Length of the soak (s): a whole number of control periods, at most 1e7.
     #[arg(long)]
     pub duration: f64,
-    /// Configuration file (default: the built-in thumb-sine-preview).
+    /// Configuration file of a finger or a hand (default: the built-in thumb-sine-preview).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// event | spin | hybrid (overrides `ipc.wake`).
@@ -48,21 +48,27 @@ pub struct SoakReport {
 }
 
 impl SoakReport {
-    /// From the run's `summary.json` (written however the run ended).
-    fn of(summary: &serde_json::Value, duration: f64) -> Self {
-        let streams = summary["streams"].as_array().cloned().unwrap_or_default();
+    /// From the run's `summary.json` files (one per finger of a hand; written however the run
+    /// ended): the streams of every finger summed, the set's memory, the fewest periods.
+    fn of(summaries: &[serde_json::Value], duration: f64) -> Self {
+        let streams: Vec<serde_json::Value> = summaries
+            .iter()
+            .flat_map(|s| s["streams"].as_array().cloned().unwrap_or_default())
+            .collect();
         let sum = |key: &str| streams.iter().filter_map(|s| s[key].as_u64()).sum();
-        let memory = serde_json::from_value(summary["memory"].clone()).unwrap_or_default();
+        let first = summaries.first().cloned().unwrap_or_default();
+        let memory = serde_json::from_value(first["memory"].clone()).unwrap_or_default();
+        let each = |key: &'static str| summaries.iter().filter_map(move |s| s[key].as_u64());
         SoakReport {
             machine: crate::bench::machine::describe(),
             duration_s: duration,
-            periods: summary["periods"].as_u64().unwrap_or(0) as usize,
+            periods: each("periods").min().unwrap_or(0) as usize,
             memory,
             samples_lost: sum("lost"),
             samples_lost_by_consumers: sum("lost_by_consumer"),
             deadline_misses: sum("deadline_misses"),
-            missing_periods: summary["missing_periods"].as_u64().unwrap_or(0) as usize,
-            wall_time_s: summary["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+            missing_periods: each("missing_periods").sum::<u64>() as usize,
+            wall_time_s: first["wall_time_s"].as_f64().unwrap_or(f64::NAN),
         }
     }
 
@@ -89,8 +95,8 @@ impl SoakReport {
     }
 }
 
-/// The configuration of the soak: the file (or built-in) in realtime mode, `duration` long.
-fn resolve(args: &SoakArgs) -> Result<config::Config, Failure> {
+/// The hand of the soak: the file (or built-in) in realtime mode, `duration` long.
+fn resolve(args: &SoakArgs) -> Result<config::Hand, Failure> {
     let sim = SimArgs {
         config: args.config.clone(),
         in_process: false,
@@ -102,33 +108,52 @@ fn resolve(args: &SoakArgs) -> Result<config::Config, Failure> {
         schedule: None,
         finger: None,
     };
-    let cfg = crate::sim_cmd::resolve(&sim)?;
-    let mut file = cfg.source.clone();
+    let hand = crate::sim_cmd::resolve_hand(&sim)?;
+    let mut file = hand.source.clone();
     file.run.duration = args.duration;
-    file.name = Some(format!("{}-soak", cfg.name));
+    file.name = Some(format!("{}-soak", hand.name));
     let origin = Path::new("--duration");
-    config::from_file(file, origin, &cfg.name).map_err(usage)
+    config::hand_from_file(file, origin, &hand.name).map_err(usage)
+}
+
+/// The run's `summary.json` of each finger (the run directory's own for a single finger).
+fn summaries(hand: &config::Hand, out: &Path) -> Vec<serde_json::Value> {
+    let paths: Vec<PathBuf> = match hand.fingers.len() {
+        1 => vec![out.join("summary.json")],
+        _ => hand
+            .fingers
+            .iter()
+            .map(|f| out.join(&f.finger_name).join("summary.json"))
+            .collect(),
+    };
+    paths
+        .iter()
+        .filter_map(|p| std::fs::read_to_string(p).ok())
+        .filter_map(|t| serde_json::from_str(&t).ok())
+        .collect()
 }
 
 pub fn soak(args: SoakArgs) -> Result<(), Failure> {
-    let cfg = resolve(&args)?;
+    let hand = resolve(&args)?;
+    let cfg = &hand.fingers[0];
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(&cfg.name));
-    println!("{}", crate::sim_cmd::describe_config(&cfg));
-    let lock = crate::set_run::own_prefix(&cfg)?;
+        .unwrap_or_else(|| crate::timestamp::run_dir(&hand.name));
+    for f in &hand.fingers {
+        println!("{}", crate::sim_cmd::describe_config(f));
+    }
+    let lock = crate::set_run::own_prefix(cfg)?;
     std::fs::create_dir_all(&out)
         .with_context(|| format!("creating the output directory {}", out.display()))
         .map_err(runtime)?;
     // The soak's figures also when the run ended badly (summary.json is written either way).
-    let run = crate::set_run::processes(&shared::config::Hand::from(cfg.clone()), &out, &lock);
-    let path = out.join("summary.json");
-    let Ok(text) = std::fs::read_to_string(&path) else {
+    let run = crate::set_run::processes(&hand, &out, &lock);
+    let summaries = summaries(&hand, &out);
+    if summaries.is_empty() {
         return run.map(|_| ());
-    };
-    let summary: serde_json::Value = serde_json::from_str(&text).map_err(runtime)?;
-    let soak = SoakReport::of(&summary, cfg.duration);
+    }
+    let soak = SoakReport::of(&summaries, cfg.duration);
     soak.print();
     let path = out.join("soak.json");
     let json = serde_json::to_string_pretty(&soak).map_err(runtime)?;

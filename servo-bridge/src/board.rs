@@ -112,6 +112,8 @@ impl Board {
         if self.kind != BoardKind::Maestro || inputs.is_empty() {
             return Ok(false);
         }
+        // A late answer to an earlier question must not be taken for one of these.
+        let _ = self.port.clear(serialport::ClearBuffer::Input);
         self.buf.clear();
         for ch in inputs {
             self.buf
@@ -138,6 +140,8 @@ impl Board {
         if self.kind != BoardKind::Maestro {
             return Ok(None);
         }
+        // A late answer to an earlier question must not be taken for this one's.
+        let _ = self.port.clear(serialport::ClearBuffer::Input);
         self.port.write_all(&MAESTRO_GET_ERRORS)?;
         let mut ans = [0u8; 2];
         match self.port.read_exact(&mut ans) {
@@ -153,8 +157,43 @@ impl Board {
                 }
                 Ok(Some(MaestroErrors(bits)))
             }
-            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Ok(None),
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                let _ = self.port.clear(serialport::ClearBuffer::Input);
+                Ok(None)
+            }
             Err(e) => Err(e),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::fd::AsRawFd;
+
+    /// A late answer still on the line (bits no Maestro has) is not taken for the answer to
+    /// the next question: the input is cleared before asking.
+    #[test]
+    fn a_late_answer_is_not_taken_for_the_next() {
+        let pty = nix::pty::openpty(None, None).unwrap();
+        let (master, slave) = (std::fs::File::from(pty.master), pty.slave);
+        let mut t = nix::sys::termios::tcgetattr(&slave).unwrap();
+        nix::sys::termios::cfmakeraw(&mut t);
+        nix::sys::termios::tcsetattr(&slave, nix::sys::termios::SetArg::TCSANOW, &t).unwrap();
+        let path = std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd())).unwrap();
+        let mut b = Board::open(BoardKind::Maestro, path.to_str().unwrap(), 115_200).unwrap();
+        let mut m = master.try_clone().unwrap();
+        // The stale answer of a question that timed out.
+        m.write_all(&[0xca, 0x02]).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        let answer = std::thread::spawn(move || {
+            let mut req = [0u8; 1];
+            m.read_exact(&mut req).unwrap();
+            assert_eq!(req, MAESTRO_GET_ERRORS);
+            m.write_all(&[0x00, 0x00]).unwrap();
+        });
+        assert_eq!(b.errors().unwrap(), Some(MaestroErrors(0)));
+        answer.join().unwrap();
+        drop(master);
     }
 }

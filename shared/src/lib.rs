@@ -6,6 +6,7 @@
 pub mod check;
 pub mod clock;
 pub mod config;
+pub mod files;
 pub mod ipc;
 pub mod linalg;
 pub mod model;

@@ -220,3 +220,24 @@ pub fn has_python(module: &str) -> Result<(), String> {
         Ok(_) => Ok(()),
     }
 }
+
+/// Let a realtime run through the servo bridge end well however long this shared test
+/// machine held its outputs (`servo.max_untracked = 1` in the configuration file at `cfg`):
+/// what those tests check is elsewhere, and scheduling must not decide them. The limit itself
+/// is tested deterministically, with a stopped controller (`reliability.rs`).
+pub fn tolerate_untracked(cfg: &str) {
+    let text = std::fs::read_to_string(cfg).expect("the configuration copy");
+    let line = "max_untracked = 1.0\n";
+    if text.contains(line) {
+        return;
+    }
+    let text = if let Some(i) = text.find("\n[servo]\n") {
+        let at = i + "\n[servo]\n".len();
+        format!("{}{line}{}", &text[..at], &text[at..])
+    } else if let Some(i) = text.find("\n[[servo.channels]]") {
+        format!("{}\n[servo]\n{line}{}", &text[..i], &text[i..])
+    } else {
+        format!("{text}\n[servo]\n{line}")
+    };
+    std::fs::write(cfg, text).expect("write the configuration copy");
+}

@@ -1,5 +1,6 @@
 //! The `hand` binary: exit codes, messages, and the files an in-process simulation writes.
 
+use std::path::Path;
 use std::process::Command;
 
 use hand_tests::{bin, root, scratch};
@@ -241,6 +242,16 @@ fn hand_alone_refuses_to_start_a_set_before_creating_anything() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// The processes whose memory a `soak.json` lists.
+fn process_names(soak: &serde_json::Value) -> Vec<String> {
+    soak["memory"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["process"].as_str().unwrap().to_string())
+        .collect()
+}
+
 #[test]
 fn soak_reports_the_memory_of_every_process_and_the_losses() {
     let dir = scratch("soak");
@@ -261,9 +272,9 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
     let soak: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).unwrap()).unwrap();
     let mem = soak["memory"].as_array().unwrap();
-    let names: Vec<&str> = mem.iter().map(|m| m["process"].as_str().unwrap()).collect();
+    let names = process_names(&soak);
     for p in ["hand", "reference-gen", "controller", "plant-sim"] {
-        assert!(names.contains(&p), "{p} missing: {soak}");
+        assert!(names.iter().any(|n| n == p), "{p} missing: {soak}");
     }
     assert!(mem.iter().all(|m| m["rss_start_kib"].as_u64().unwrap() > 0));
     assert!(
@@ -280,6 +291,80 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(!dir.join("never").exists());
+    // A hand soaks too: every finger's streams summed, one controller per finger.
+    std::fs::copy(
+        root().join("configs/hand-grasp.csv"),
+        dir.join("hand-grasp.csv"),
+    )
+    .unwrap();
+    let grasp = hand_tests::config_copy(&dir, "hand-grasp", 2.0);
+    let out = dir.join("hand-soak");
+    let o = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(["soak", "--duration", "2", "--config", &grasp, "--prefix"])
+        .arg(format!("hsoak-{}", std::process::id()))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let soak: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).unwrap()).unwrap();
+    let names = process_names(&soak);
+    for f in ["thumb", "index", "middle", "ring", "little"] {
+        assert!(names.contains(&format!("controller[{f}]")), "{soak}");
+    }
+    assert!(soak["periods"].as_u64().unwrap() > 1000, "{soak}");
+}
+
+/// What a user hands `hand` is read within bounds: a device, a FIFO or a directory as the
+/// configuration (or a recorded reference) is refused at once, a huge file too, and a closed
+/// standard output ends `hand validate` quietly.
+#[test]
+fn inputs_are_read_within_bounds() {
+    let dir = scratch("bounded");
+    let fifo = dir.join("fifo.toml");
+    let ok = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let huge = dir.join("huge.toml");
+    std::fs::write(&huge, vec![b'#'; 2 << 20]).unwrap();
+    let refs = dir.join("refs.toml");
+    let text = std::fs::read_to_string(root().join("configs/hand-grasp.toml"))
+        .unwrap()
+        .replace("hand-grasp.csv", "/dev/zero");
+    std::fs::write(&refs, text).unwrap();
+    for (path, says) in [
+        (Path::new("/dev/zero"), "not a regular file"),
+        (fifo.as_path(), "not a regular file"),
+        (dir.as_path(), "not a regular file"),
+        (huge.as_path(), "more than the 1048576 bytes allowed"),
+        (refs.as_path(), "not a regular file"),
+    ] {
+        let o = hand().arg("validate").arg(path).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {err}", path.display());
+        assert!(err.contains(says), "{}: {err}", path.display());
+    }
+    // `hand validate F | true`: no panic, no backtrace.
+    let mut child = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(["validate", "configs/hand-grasp.toml"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        matches!(o.status.code(), Some(0 | 1)),
+        "{:?}: {err}",
+        o.status
+    );
+    assert!(!err.contains("panicked"), "{err}");
 }
 
 #[test]

@@ -20,6 +20,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn hand_run(dir: &Path, cfg: &str, mode: &str, out: &Path) -> String {
+    hand_tests::tolerate_untracked(cfg);
     let o = Command::new(bin("hand"))
         .current_dir(root())
         .args(["run", "--emulated-board", "--mode", mode])
@@ -457,21 +458,28 @@ fn a_missing_port_is_exit_2_naming_it() {
         !dir.join("runs").exists(),
         "a run that cannot start writes nothing"
     );
-    // A port that exists but is no serial port: the bridge refuses it (exit 2), and so does
-    // `hand run`, naming it in the bridge's last words.
+    // A port that exists but is no serial line (a file, /dev/null): `hand run` refuses it
+    // before anything starts (exit 2, naming it) and leaves no run directory.
     let not_serial = dir.join("not-a-tty");
     std::fs::write(&not_serial, b"").unwrap();
-    let o = Command::new(bin("hand"))
-        .current_dir(&dir)
-        .args(["run", "--config", &cfg, "--prefix"])
-        .arg(format!("noport-{}", std::process::id()))
-        .arg("--port")
-        .arg(&not_serial)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("not-a-tty"), "{err}");
+    for port in [not_serial.as_path(), Path::new("/dev/null")] {
+        let o = Command::new(bin("hand"))
+            .current_dir(&dir)
+            .args(["run", "--config", &cfg, "--prefix"])
+            .arg(format!("noport-{}", std::process::id()))
+            .arg("--port")
+            .arg(port)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(&port.display().to_string()), "{err}");
+        assert!(
+            !dir.join("runs").exists(),
+            "{}: a run directory",
+            port.display()
+        );
+    }
     let o = Command::new(bin("hand"))
         .args([
             "servo",

@@ -11,6 +11,7 @@ const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
 
 /// `hand run --emulated-board` of `cfg` in `mode` into `out`.
 fn run(cfg: &str, mode: &str, prefix: &str, out: &Path) {
+    hand_tests::tolerate_untracked(cfg);
     let o = hand_output(&[
         "run",
         "--emulated-board",
@@ -53,7 +54,8 @@ fn written_pulses(servo_csv: &Path) -> std::collections::HashMap<u64, Vec<f64>> 
             continue;
         }
         for (name, v) in head.iter().zip(&f) {
-            if let Some(c) = name.strip_prefix("ch").and_then(|n| n.strip_suffix("_us")) {
+            let pulse = name.strip_prefix("ch").and_then(|n| n.strip_suffix("_us"));
+            if let Some(c) = pulse.filter(|c| c.parse::<u64>().is_ok()) {
                 out.entry(c.parse().unwrap())
                     .or_default()
                     .push(v.parse().unwrap());

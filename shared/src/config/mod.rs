@@ -203,9 +203,11 @@ pub fn load(path: &Path) -> Result<Config, ConfigError> {
 
 /// Read, parse and validate a hand's configuration file.
 pub fn load_hand(path: &Path) -> Result<Hand, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
-        path: path.to_path_buf(),
-        cause,
+    let text = crate::files::read_text(path, crate::files::MAX_CONFIG_BYTES).map_err(|cause| {
+        ConfigError::Read {
+            path: path.to_path_buf(),
+            cause,
+        }
     })?;
     let default_name = path
         .file_stem()

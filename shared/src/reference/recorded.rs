@@ -64,7 +64,7 @@ pub const MAX_ROWS: usize = 10_000_000;
 impl Table {
     /// Read a recorded file: every value finite, time strictly increasing, at least two rows.
     pub fn read(path: &Path) -> Result<Table, RecordedError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::files::read_text(path, crate::files::MAX_RECORDED_BYTES)
             .or_else(|e| fail(None, format!("cannot read it: {e}")))?;
         Table::parse(&text)
     }
