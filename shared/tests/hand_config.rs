@@ -120,3 +120,36 @@ fn bad_hands_name_the_key() {
     let m = message(&format!("{nine}{SINE}"));
     assert!(m.contains("1 to 8 fingers"), "{m}");
 }
+
+/// References and initial angles within bounds: an absurd amplitude, a hold pose or initial
+/// angles outside a joint's limits are refused, naming the key (and the finger and joint).
+#[test]
+fn references_and_initial_angles_stay_within_bounds() {
+    let cases = [
+        (
+            "preset = \"hand\"\n[reference]\nkind = \"sine\"\namplitude = 1e308\n".to_string(),
+            "reference.amplitude: 1e308 is outside ±10 rad",
+        ),
+        (
+            "preset = \"hand\"\n[reference]\nkind = \"sine\"\nfrequency_hz = 1e9\n".to_string(),
+            "reference.frequency_hz",
+        ),
+        (
+            "preset = \"hand\"\n[reference]\nkind = \"hold\"\npose = -1.5\n".to_string(),
+            "reference.pose: thumb joint 1: -1.5 rad is outside its limits",
+        ),
+        (
+            format!(
+                "[finger]\nname = \"f\"\n[[finger.links]]\nlength = 0.05\nmass = 0.02\ninertia = 4e-6\n\
+                 min_angle = -0.2\nmax_angle = 1.6\n{SINE}[run]\ninitial_angles = [3.0]\n"
+            ),
+            "run.initial_angles: f joint 1: 3 rad is outside its limits [-0.2000, 1.6000] rad",
+        ),
+    ];
+    for (text, says) in cases {
+        let m = message(&text);
+        assert!(m.contains(says), "{says}: {m}");
+    }
+    // Within the limits: accepted.
+    hand("preset = \"hand\"\n[reference]\nkind = \"hold\"\npose = 0.2\n").unwrap();
+}

@@ -255,7 +255,7 @@ pub fn hand_from_file(
     let hand_joints = HandJoints {
         fingers: listed
             .iter()
-            .map(|l| (l.def.name.as_str(), limits(&l.def)))
+            .map(|l| (l.def.name.as_str(), super::limits::of(&l.def)))
             .collect(),
     };
     let dir = path
@@ -296,19 +296,6 @@ pub fn hand_from_file(
         source,
         warnings,
     })
-}
-
-fn limits(def: &FingerDef) -> Vec<(f64, f64)> {
-    def.finger
-        .links()
-        .iter()
-        .map(|l| {
-            (
-                l.min_angle.unwrap_or(f64::NEG_INFINITY),
-                l.max_angle.unwrap_or(f64::INFINITY),
-            )
-        })
-        .collect()
 }
 
 /// One finger's configuration, and its table as resolved (every default written out).
@@ -437,7 +424,7 @@ fn finger_initial(
     let n = l.def.finger.joints();
     if one && own.initial_angles.is_none() && own.initial_rates.is_none() {
         p.scope("");
-        return initial_state(
+        let state = initial_state(
             p,
             ("run.initial_angles", "run.initial_rates"),
             (
@@ -446,6 +433,7 @@ fn finger_initial(
             ),
             n,
         );
+        return super::limits::within(&l.def, state, "run.initial_angles", p);
     }
     if !one && (file.run.initial_angles.is_some() || file.run.initial_rates.is_some()) {
         p.scope("");
@@ -455,12 +443,13 @@ fn finger_initial(
         );
     }
     p.scope(l.scope.clone());
-    initial_state(
+    let state = initial_state(
         p,
         ("initial_angles", "initial_rates"),
         (own.initial_angles.as_ref(), own.initial_rates.as_ref()),
         n,
-    )
+    );
+    super::limits::within(&l.def, state, "initial_angles", p)
 }
 
 /// The document a run records: a hand of one keeps the single-finger form (its finger,

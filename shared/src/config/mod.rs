@@ -14,6 +14,7 @@ pub mod controller;
 pub mod finger;
 pub mod hand;
 pub mod ipc;
+mod limits;
 pub mod plant;
 mod problems;
 pub mod reach;

@@ -77,7 +77,18 @@ pub enum ReferenceToml {
     },
 }
 
-fn per_joint(p: &mut Problems, key: &str, v: &PerJoint, joints: usize) {
+/// Largest |angle| a reference may name (rad): 10 rad, about 573°, beyond any finger joint
+/// (a larger one is a typo, and plotting it would be absurd).
+pub const MAX_ANGLE: f64 = 10.0;
+/// Largest |frequency| of a sine reference (Hz) and |phase| (rad).
+pub const MAX_FREQUENCY: f64 = 500.0;
+pub const MAX_PHASE: f64 = 1000.0;
+/// Largest |coefficient| of a cubic reference.
+pub const MAX_COEFFICIENT: f64 = 1e6;
+
+/// One number for all joints or one per joint, each finite with |v| ≤ `max` (`unit` in the
+/// message).
+fn per_joint(p: &mut Problems, key: &str, v: &PerJoint, joints: usize, max: f64, unit: &str) {
     if !v.len_ok(joints) {
         p.add(
             key,
@@ -85,6 +96,13 @@ fn per_joint(p: &mut Problems, key: &str, v: &PerJoint, joints: usize) {
         );
     } else if !v.all_finite() {
         p.add(key, "entries must be finite");
+    } else if let Some(bad) = (0..joints).map(|k| v.get(k)).find(|x| x.abs() > max) {
+        let bad = if bad.abs() < 1e6 {
+            bad.to_string()
+        } else {
+            format!("{bad:e}")
+        };
+        p.add(key, format!("{bad} is outside ±{max}{unit}"));
     }
 }
 
@@ -107,6 +125,51 @@ impl ReferenceToml {
         r
     }
 
+    /// The bounds of every value of this reference for a finger of `n` joints.
+    fn check(&self, n: usize, ctx: &RefContext, p: &mut Problems) {
+        const RAD: &str = " rad";
+        match self {
+            ReferenceToml::Cubic { coefficients } => {
+                for (i, v) in coefficients.iter().enumerate() {
+                    let key = format!("reference.coefficients[{i}]");
+                    per_joint(p, &key, v, n, MAX_COEFFICIENT, "");
+                }
+            }
+            ReferenceToml::Sine {
+                amplitude,
+                frequency_hz,
+                phase,
+                offset,
+            } => {
+                per_joint(p, "reference.amplitude", amplitude, n, MAX_ANGLE, RAD);
+                let f = frequency_hz;
+                per_joint(p, "reference.frequency_hz", f, n, MAX_FREQUENCY, " Hz");
+                per_joint(p, "reference.phase", phase, n, MAX_PHASE, RAD);
+                per_joint(p, "reference.offset", offset, n, MAX_ANGLE, RAD);
+            }
+            ReferenceToml::Hold { pose } => {
+                per_joint(p, "reference.pose", pose, n, MAX_ANGLE, RAD);
+                let q: Vec<f64> = (0..n).map(|k| pose.get(k)).collect();
+                let own = ctx.hand.fingers.iter().find(|(f, _)| *f == ctx.finger);
+                if let Some((_, limits)) = own {
+                    super::limits::check_pose(p, "reference.pose", ctx.finger, &q, limits);
+                }
+            }
+            ReferenceToml::MinJerk {
+                from,
+                to,
+                start,
+                duration,
+            } => {
+                per_joint(p, "reference.from", from, n, MAX_ANGLE, RAD);
+                per_joint(p, "reference.to", to, n, MAX_ANGLE, RAD);
+                p.range("reference.start", *start, -1e6, 1e6, " s");
+                p.positive("reference.duration", *duration, 1e6, " s");
+            }
+            ReferenceToml::Recorded { .. } => {}
+        }
+    }
+
     /// The reference for a finger of `n` joints, and its kind's name.
     pub fn validate(
         &self,
@@ -115,28 +178,20 @@ impl ReferenceToml {
         p: &mut Problems,
     ) -> Option<(Reference, &'static str)> {
         let before = p.count();
+        self.check(n, ctx, p);
         let r = match self {
-            ReferenceToml::Cubic { coefficients } => {
-                for (i, v) in coefficients.iter().enumerate() {
-                    per_joint(p, &format!("reference.coefficients[{i}]"), v, n);
-                }
-                (
-                    Reference::Cubic {
-                        c: coefficients.clone(),
-                    },
-                    "cubic",
-                )
-            }
+            ReferenceToml::Cubic { coefficients } => (
+                Reference::Cubic {
+                    c: coefficients.clone(),
+                },
+                "cubic",
+            ),
             ReferenceToml::Sine {
                 amplitude,
                 frequency_hz,
                 phase,
                 offset,
             } => {
-                per_joint(p, "reference.amplitude", amplitude, n);
-                per_joint(p, "reference.frequency_hz", frequency_hz, n);
-                per_joint(p, "reference.phase", phase, n);
-                per_joint(p, "reference.offset", offset, n);
                 let r = Reference::Sine {
                     amplitude: amplitude.clone(),
                     frequency_hz: frequency_hz.clone(),
@@ -145,20 +200,13 @@ impl ReferenceToml {
                 };
                 (r, "sine")
             }
-            ReferenceToml::Hold { pose } => {
-                per_joint(p, "reference.pose", pose, n);
-                (Reference::Hold { pose: pose.clone() }, "hold")
-            }
+            ReferenceToml::Hold { pose } => (Reference::Hold { pose: pose.clone() }, "hold"),
             ReferenceToml::MinJerk {
                 from,
                 to,
                 start,
                 duration,
             } => {
-                per_joint(p, "reference.from", from, n);
-                per_joint(p, "reference.to", to, n);
-                p.range("reference.start", *start, -1e6, 1e6, " s");
-                p.positive("reference.duration", *duration, 1e6, " s");
                 let r = Reference::MinJerk {
                     from: from.clone(),
                     to: to.clone(),
