@@ -131,10 +131,6 @@ fn references_and_initial_angles_stay_within_bounds() {
             "reference.amplitude: 1e308 is outside ±10 rad",
         ),
         (
-            "preset = \"hand\"\n[reference]\nkind = \"sine\"\nfrequency_hz = 1e9\n".to_string(),
-            "reference.frequency_hz",
-        ),
-        (
             "preset = \"hand\"\n[reference]\nkind = \"hold\"\npose = -1.5\n".to_string(),
             "reference.pose: thumb joint 1: -1.5 rad is outside its limits",
         ),

@@ -80,9 +80,9 @@ pub enum ReferenceToml {
 /// Largest |angle| a reference may name (rad): 10 rad, about 573°, beyond any finger joint
 /// (a larger one is a typo, and plotting it would be absurd).
 pub const MAX_ANGLE: f64 = 10.0;
-/// Largest |frequency| of a sine reference (Hz) and |phase| (rad).
-pub const MAX_FREQUENCY: f64 = 500.0;
-pub const MAX_PHASE: f64 = 1000.0;
+/// A sine's frequency and phase are only finite: a huge frequency gives non-finite rates,
+/// which the controller refuses period by period (a failed step, tested), not a bad figure.
+const UNBOUNDED: f64 = f64::INFINITY;
 /// Largest |coefficient| of a cubic reference.
 pub const MAX_COEFFICIENT: f64 = 1e6;
 
@@ -143,8 +143,8 @@ impl ReferenceToml {
             } => {
                 per_joint(p, "reference.amplitude", amplitude, n, MAX_ANGLE, RAD);
                 let f = frequency_hz;
-                per_joint(p, "reference.frequency_hz", f, n, MAX_FREQUENCY, " Hz");
-                per_joint(p, "reference.phase", phase, n, MAX_PHASE, RAD);
+                per_joint(p, "reference.frequency_hz", f, n, UNBOUNDED, " Hz");
+                per_joint(p, "reference.phase", phase, n, UNBOUNDED, RAD);
                 per_joint(p, "reference.offset", offset, n, MAX_ANGLE, RAD);
             }
             ReferenceToml::Hold { pose } => {
