@@ -106,6 +106,14 @@ fn per_joint(p: &mut Problems, key: &str, v: &PerJoint, joints: usize, max: f64,
     }
 }
 
+/// A hold pose within the joint limits of the context's finger.
+fn check_pose(p: &mut Problems, n: usize, ctx: &RefContext, pose: &PerJoint) {
+    let q: Vec<f64> = (0..n).map(|k| pose.get(k)).collect();
+    if let Some((_, limits)) = ctx.hand.fingers.iter().find(|(f, _)| *f == ctx.finger) {
+        super::limits::check_pose(p, "reference.pose", ctx.finger, &q, limits);
+    }
+}
+
 impl ReferenceToml {
     /// The file a recorded reference names, relative to `dir` unless absolute.
     pub fn file(&self, dir: &Path) -> Option<PathBuf> {
@@ -125,15 +133,23 @@ impl ReferenceToml {
         r
     }
 
-    /// The bounds of every value of this reference for a finger of `n` joints.
-    fn check(&self, n: usize, ctx: &RefContext, p: &mut Problems) {
+    /// The reference for a finger of `n` joints, and its kind's name.
+    pub fn validate(
+        &self,
+        n: usize,
+        ctx: &RefContext,
+        p: &mut Problems,
+    ) -> Option<(Reference, &'static str)> {
+        let before = p.count();
         const RAD: &str = " rad";
-        match self {
+        let r = match self {
             ReferenceToml::Cubic { coefficients } => {
                 for (i, v) in coefficients.iter().enumerate() {
                     let key = format!("reference.coefficients[{i}]");
                     per_joint(p, &key, v, n, MAX_COEFFICIENT, "");
                 }
+                let c = coefficients.clone();
+                (Reference::Cubic { c }, "cubic")
             }
             ReferenceToml::Sine {
                 amplitude,
@@ -146,14 +162,18 @@ impl ReferenceToml {
                 per_joint(p, "reference.frequency_hz", f, n, UNBOUNDED, " Hz");
                 per_joint(p, "reference.phase", phase, n, UNBOUNDED, RAD);
                 per_joint(p, "reference.offset", offset, n, MAX_ANGLE, RAD);
+                let r = Reference::Sine {
+                    amplitude: amplitude.clone(),
+                    frequency_hz: frequency_hz.clone(),
+                    phase: phase.clone(),
+                    offset: offset.clone(),
+                };
+                (r, "sine")
             }
             ReferenceToml::Hold { pose } => {
                 per_joint(p, "reference.pose", pose, n, MAX_ANGLE, RAD);
-                let q: Vec<f64> = (0..n).map(|k| pose.get(k)).collect();
-                let own = ctx.hand.fingers.iter().find(|(f, _)| *f == ctx.finger);
-                if let Some((_, limits)) = own {
-                    super::limits::check_pose(p, "reference.pose", ctx.finger, &q, limits);
-                }
+                check_pose(p, n, ctx, pose);
+                (Reference::Hold { pose: pose.clone() }, "hold")
             }
             ReferenceToml::MinJerk {
                 from,
@@ -165,48 +185,6 @@ impl ReferenceToml {
                 per_joint(p, "reference.to", to, n, MAX_ANGLE, RAD);
                 p.range("reference.start", *start, -1e6, 1e6, " s");
                 p.positive("reference.duration", *duration, 1e6, " s");
-            }
-            ReferenceToml::Recorded { .. } => {}
-        }
-    }
-
-    /// The reference for a finger of `n` joints, and its kind's name.
-    pub fn validate(
-        &self,
-        n: usize,
-        ctx: &RefContext,
-        p: &mut Problems,
-    ) -> Option<(Reference, &'static str)> {
-        let before = p.count();
-        self.check(n, ctx, p);
-        let r = match self {
-            ReferenceToml::Cubic { coefficients } => (
-                Reference::Cubic {
-                    c: coefficients.clone(),
-                },
-                "cubic",
-            ),
-            ReferenceToml::Sine {
-                amplitude,
-                frequency_hz,
-                phase,
-                offset,
-            } => {
-                let r = Reference::Sine {
-                    amplitude: amplitude.clone(),
-                    frequency_hz: frequency_hz.clone(),
-                    phase: phase.clone(),
-                    offset: offset.clone(),
-                };
-                (r, "sine")
-            }
-            ReferenceToml::Hold { pose } => (Reference::Hold { pose: pose.clone() }, "hold"),
-            ReferenceToml::MinJerk {
-                from,
-                to,
-                start,
-                duration,
-            } => {
                 let r = Reference::MinJerk {
                     from: from.clone(),
                     to: to.clone(),
