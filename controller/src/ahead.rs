@@ -61,9 +61,14 @@ impl Controller {
             return;
         }
         let n = self.joints;
+        // The plant sees the torques sent plus the disturbance: predict with its estimate.
+        let mut seen = [0.0; MAX_JOINTS];
+        for (s, (t, d)) in seen.iter_mut().zip(tau.iter().zip(&self.estimate)).take(n) {
+            *s = t + d;
+        }
         let Some((pq, pqd)) = self
             .tracker
-            .predict(&q[..n], &qd[..n], &tau[..n], self.period)
+            .predict(&q[..n], &qd[..n], &seen[..n], self.period)
         else {
             return;
         };

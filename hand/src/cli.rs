@@ -56,6 +56,9 @@ pub enum Command {
     /// Fit a feedback servo's calibration line: sweep the channel, read its input, print its
     /// `[[servo.channels]]` entry with `feedback = { input, at_min, at_max }`.
     Calibrate(crate::calibrate::CalibrateArgs),
+    /// Identify a finger's dynamics from a recorded run (an excitation): masses, inertias,
+    /// friction; write them as a configuration.
+    Identify(crate::identify::cmd::IdentifyArgs),
     /// An emulated servo board on a pseudo-terminal (for trying and testing the bridge).
     EmulateBoard(crate::emulated::EmulateArgs),
     /// A long realtime run reported as a soak: memory of every process, samples lost,
@@ -174,6 +177,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Run(a) => crate::run_cmd::run(a),
         Command::Servo(a) => crate::run_cmd::servo(a),
         Command::Calibrate(a) => crate::calibrate::calibrate(a),
+        Command::Identify(a) => crate::identify::cmd::identify(a),
         Command::EmulateBoard(a) => crate::emulated::emulate(a),
     }
 }

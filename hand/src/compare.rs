@@ -231,7 +231,7 @@ fn robustness(cfg: &Config, variants: &[Variant]) -> Result<Vec<Robust>, Failure
 }
 
 /// `cfg` with the `[plant]` keys (validated like a file's).
-fn perturbed(cfg: &Config, keys: &str) -> Result<Config, Failure> {
+pub fn perturbed(cfg: &Config, keys: &str) -> Result<Config, Failure> {
     let table: config::PlantToml = toml::from_str(keys)
         .map_err(|e| anyhow!("perturbation `{keys}`: {e}"))
         .map_err(runtime)?;

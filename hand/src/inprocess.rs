@@ -56,6 +56,11 @@ impl<'c> Chain<'c> {
         (self.refgen.last_k() + 1).saturating_sub(self.k) as usize
     }
 
+    /// The controller's disturbance estimate at the last row (N m; zero without an observer).
+    pub fn estimate(&self) -> &[f64; MAX_JOINTS] {
+        self.controller.estimate()
+    }
+
     /// Steps of the controller that failed so far.
     pub fn failures(&self) -> u64 {
         self.controller.failures

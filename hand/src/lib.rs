@@ -10,6 +10,7 @@ pub mod emulated;
 pub mod failure;
 pub mod gateway;
 pub mod hand_summary;
+pub mod identify;
 pub mod inprocess;
 pub mod install;
 pub mod latency;

@@ -103,9 +103,11 @@ fn computed_torque_with_the_exact_model_tracks_a_reachable_reference_to_a_hundre
     // controller's model, so only the torque held over each period separates them.
     let e = worst("thumb-cubic-preview", Variant::ComputedTorque);
     assert!(e <= 0.01, "computed-torque {e:.4}°");
-    // A perturbed plant is another matter: the same gains, 20 % heavier links.
+    // A perturbed plant is another matter: the same gains, 20 % heavier links, without the
+    // disturbance observer (tests/disturbance.rs: with it).
     let mut cfg = load("thumb-cubic-preview");
     cfg.variant = Variant::ComputedTorque;
+    cfg.rejection.chosen = Some(config::Disturbance::None);
     cfg.plant.mass = vec![1.2; 2];
     let s = run(&cfg);
     let perturbed = s.joints.iter().map(|j| j.max_error_deg).fold(0.0, f64::max);

@@ -90,11 +90,12 @@ impl Plant {
         self.joints
     }
 
-    /// Coulomb friction per joint (N m; see [`crate::model::COULOMB_SMOOTHING`]).
-    pub fn set_coulomb(&mut self, c: &[f64]) {
+    /// Coulomb friction per joint (N m; see [`crate::model::COULOMB_SMOOTHING`]) on top of the
+    /// links' own.
+    pub fn add_coulomb(&mut self, c: &[f64]) {
         fn set<const J: usize>(d: &mut Dynamics<J>, c: &[f64]) {
             for (k, v) in c.iter().take(J).enumerate() {
-                d.coulomb[k] = *v;
+                d.coulomb[k] += *v;
             }
         }
         match &mut self.dynamics {

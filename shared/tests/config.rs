@@ -45,6 +45,18 @@ fn minimal_file_gets_the_documented_defaults() {
     assert_eq!(c.weights, shared::sdre::Weights::thesis_thumb());
     assert_eq!((c.preview_points, c.preview_spacing), (64, 0.02));
     assert_eq!(c.reference, shared::reference::Reference::thesis_sine());
+    // The excitation's defaults: within the thumb's limits, about their middles.
+    let c = parse("[finger]\npreset = \"thumb\"\n[reference]\nkind = \"excitation\"\nrange = [[-0.3, 0.9], [-0.2, 0.9]]\n").unwrap();
+    assert_eq!(c.reference_name, "excitation");
+    for (j, (lo, hi)) in [(-0.3, 0.9), (-0.2, 0.9)].into_iter().enumerate() {
+        for i in 0..5000 {
+            let (q, qd, _) = c.reference.joint(j, i as f64 * 1e-3);
+            assert!(
+                q > lo && q < hi && qd.abs() <= 2.0 + 1e-3,
+                "joint {j}: {q} {qd}"
+            );
+        }
+    }
 }
 
 #[test]
@@ -108,6 +120,27 @@ fn bad_values_name_their_key() {
             "plant.coulomb_friction",
         ),
         ("[plant]\ntorque_limit = -1.0\n", "plant.torque_limit"),
+        // The thesis' method runs as published: never with the observer.
+        (
+            "[controller]\nvariant = \"thesis\"\ndisturbance = \"observer\"\n",
+            "controller.disturbance",
+        ),
+        (
+            "[controller]\nobserver_bandwidth = 0.0\n",
+            "controller.observer_bandwidth",
+        ),
+        (
+            "[controller]\nobserver_bandwidth = 1e5\n",
+            "controller.observer_bandwidth",
+        ),
+        (
+            "[controller]\ntorque_limit = -0.5\n",
+            "controller.torque_limit",
+        ),
+        (
+            "[controller]\ntorque_limit = 101.0\n",
+            "controller.torque_limit",
+        ),
         ("[plant]\ndelay_periods = 51\n", "plant.delay_periods"),
         ("[plant]\nangle_noise = 1.0\n", "plant.angle_noise"),
         ("[plant]\nrate_noise = -1.0\n", "plant.rate_noise"),
@@ -123,6 +156,32 @@ fn bad_values_name_their_key() {
         "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\namplitude = [1.0, 2.0, 3.0]\n",
     );
     assert!(m.contains("reference.amplitude"), "{m}");
+    // An excitation: its keys in range, and joints with limits to move within.
+    let exc = "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"excitation\"\nrange = [[-0.3, 1.2], [-0.2, 1.4]]\n";
+    for (extra, key) in [
+        ("harmonics = 0\n", "reference.harmonics"),
+        ("harmonics = 11\n", "reference.harmonics"),
+        ("fill = 0.0\n", "reference.fill"),
+        ("fill = 1.5\n", "reference.fill"),
+        ("peak_rate = -1.0\n", "reference.peak_rate"),
+        ("base_frequency_hz = 20.0\n", "reference.base_frequency_hz"),
+    ] {
+        let m = message(&format!("{exc}{extra}"));
+        assert!(m.contains(key), "{key}: {m}");
+    }
+    let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.01\ninertia = 1e-6\n[controller]\nq = [1.0, 1.0]\nr = [1.0]\n[reference]\nkind = \"excitation\"\n");
+    assert!(
+        m.contains("min_angle") && m.contains("reference.range"),
+        "{m}"
+    );
+    let m = message("[finger]\npreset = \"thumb\"\n[reference]\nkind = \"excitation\"\nrange = [[1.0, 0.0], [0.0, 1.0]]\n");
+    assert!(m.contains("reference.range"), "{m}");
+    let m = message(
+        "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"excitation\"\nrange = [[0.0, 1.0]]\n",
+    );
+    assert!(m.contains("reference.range"), "{m}");
+    let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.01\ninertia = 1e-6\ncoulomb = -1.0\n[controller]\nq = [1.0, 1.0]\nr = [1.0]\n");
+    assert!(m.contains("coulomb"), "{m}");
     let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.0\ninertia = 1e-6\n[controller]\nq = [1.0, 1.0]\nr = [1.0]\n[reference]\nkind = \"hold\"\npose = 0.1\n");
     assert!(m.contains("finger.links[1].mass"), "{m}");
     let m = message("[finger]\n[[finger.links]]\nlength = 0.04\nmass = 0.01\ninertia = 1e-6\n[reference]\nkind = \"hold\"\npose = 0.1\n");

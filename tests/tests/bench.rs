@@ -212,12 +212,15 @@ fn bench_step_profiles_both_schedules_part_by_part() {
             "measured" => {
                 assert_eq!(
                     names(&p["parts"]),
-                    ["check", "model", "riccati", "lyapunov", "horizon", "tracking", "law"]
+                    [
+                        "check", "observer", "model", "riccati", "lyapunov", "horizon", "tracking",
+                        "law"
+                    ]
                 );
                 assert!(p.get("ahead").is_none());
             }
             _ => {
-                assert_eq!(names(&p["parts"]), ["check", "law"]);
+                assert_eq!(names(&p["parts"]), ["check", "observer", "law"]);
                 assert_eq!(names(&p["ahead_parts"])[0], "predict");
                 assert!(
                     p["ahead"]["median_us"].as_f64().unwrap()

@@ -34,6 +34,17 @@ pub struct ControllerToml {
     pub predict_angle_tolerance: f64,
     /// With `predicted`: the same for the rates (rad/s). Above 0, up to 100.
     pub predict_rate_tolerance: f64,
+    /// none | observer: the disturbance rejection (default: observer for preview, infinite,
+    /// computed-torque, feedforward and lqr; none for thesis, exact and regulator; thesis
+    /// never takes the observer).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<super::Disturbance>,
+    /// The observer's bandwidth K (rad/s), above 0, up to 10000: the estimate follows the
+    /// disturbance with the time constant 1/K.
+    pub observer_bandwidth: f64,
+    /// The actuator's torque limit (N m), 0 to 100; 0: none. The controller's torques
+    /// saturate there, and the observer is fed the saturated torques (no windup).
+    pub torque_limit: f64,
 }
 
 /// When the controller solves the SDRE of a period.
@@ -92,6 +103,9 @@ impl Default for ControllerToml {
             schedule: Schedule::Measured,
             predict_angle_tolerance: 1e-3,
             predict_rate_tolerance: 0.1,
+            disturbance: None,
+            observer_bandwidth: super::rejection::DEFAULT_BANDWIDTH,
+            torque_limit: 0.0,
         }
     }
 }

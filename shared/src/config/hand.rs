@@ -318,6 +318,7 @@ fn finger_config(
     let weights = controller.weights(&l.def, p);
     let window = controller.window(p);
     let prediction = controller.prediction(p);
+    let rejection = controller.rejection(p);
     let Some(reference_toml) = finger_reference(file, l, &own, p) else {
         p.scope(outer);
         return None;
@@ -326,8 +327,9 @@ fn finger_config(
     let initial = finger_initial(file, l, &own, one, p);
     let plant = finger_plant(file, l, p);
     p.scope(outer);
-    let (weights, (points, spacing), reference, (angles, rates), plant, prediction) =
-        (weights?, window?, validated?, initial?, plant?, prediction?);
+    let (weights, (points, spacing), reference, (angles, rates), plant) =
+        (weights?, window?, validated?, initial?, plant?);
+    let (prediction, rejection) = (prediction?, rejection?);
     let mut resolved_controller = controller.clone();
     resolved_controller.q = Some(weights.q.clone());
     resolved_controller.r = Some(weights.r.clone());
@@ -351,6 +353,7 @@ fn finger_config(
         preview_points: points,
         preview_spacing: spacing,
         prediction,
+        rejection,
         reference: reference.0,
         reference_name: reference.1.to_string(),
         period: run.period,

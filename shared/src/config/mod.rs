@@ -20,6 +20,7 @@ mod problems;
 pub mod reach;
 pub mod realtime;
 pub mod reference;
+pub mod rejection;
 pub mod run;
 pub mod servo;
 pub mod supervise;
@@ -32,6 +33,7 @@ pub use plant::{Perturbation, PlantToml};
 pub use problems::{Problem, Problems};
 pub use realtime::{ProcessKind, RealtimeToml};
 pub use reference::ReferenceToml;
+pub use rejection::{Disturbance, Rejection};
 pub use run::RunToml;
 pub use servo::{FeedbackSolve, ServoSettings, ServoToml, Silence};
 pub use supervise::{Restart, SuperviseToml};
@@ -120,6 +122,8 @@ pub struct Config {
     pub preview_spacing: f64,
     /// When the SDRE is solved (`controller.schedule`) and the prediction's tolerances.
     pub prediction: Prediction,
+    /// The disturbance rejection and the torque limit (`controller.disturbance`, …).
+    pub rejection: Rejection,
     pub reference: Reference,
     pub reference_name: String,
     pub period: f64,

@@ -99,7 +99,7 @@ pub struct Perturbation {
 
 impl Perturbation {
     /// The simulated finger: `nominal`'s links scaled, with the extra viscous friction (the
-    /// Coulomb friction is the plant's, [`crate::plant::Plant::set_coulomb`]).
+    /// Coulomb friction is added to the plant's, [`crate::plant::Plant::add_coulomb`]).
     pub fn finger(&self, nominal: &Finger) -> Result<Finger, ModelError> {
         if self.is_nominal() {
             return Ok(nominal.clone());

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::problems::Problems;
+use crate::reference::excitation::{Excitation, ExcitationSpec, MAX_HARMONICS};
 use crate::reference::recorded::{HandJoints, Recorded, Tables, Unit};
 use crate::reference::{PerJoint, Reference};
 
@@ -28,6 +29,21 @@ fn one() -> PerJoint {
 }
 fn thesis_frequency() -> PerJoint {
     PerJoint::All(1.0 / std::f64::consts::TAU)
+}
+fn excitation_frequency() -> f64 {
+    0.2
+}
+fn excitation_harmonics() -> usize {
+    5
+}
+fn excitation_rate() -> f64 {
+    2.0
+}
+fn excitation_fill() -> f64 {
+    0.8
+}
+fn excitation_seed() -> u64 {
+    1
 }
 fn thesis_cubic() -> [PerJoint; 4] {
     [
@@ -75,6 +91,29 @@ pub enum ReferenceToml {
         /// `rad` or `deg`: the unit of the file's angles.
         unit: Unit,
     },
+    /// For identification: per joint a band-limited Fourier series about the middle of the
+    /// joint's range (`shared::reference::excitation`).
+    Excitation {
+        /// f₀ (Hz), above 0, up to 10: the series repeats every 1/f₀ s.
+        #[serde(default = "excitation_frequency")]
+        base_frequency_hz: f64,
+        /// H, 1 to 10: harmonics f₀ … H f₀.
+        #[serde(default = "excitation_harmonics")]
+        harmonics: usize,
+        /// The largest joint rate (rad/s), above 0, up to 50.
+        #[serde(default = "excitation_rate")]
+        peak_rate: f64,
+        /// The share of each joint's half range the motion covers, above 0, up to 1.
+        #[serde(default = "excitation_fill")]
+        fill: f64,
+        /// The coefficients' seed (another seed, another motion).
+        #[serde(default = "excitation_seed")]
+        seed: u64,
+        /// Each joint's [min, max] (rad) to move within (default: the joints' limits; required
+        /// for a joint without).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        range: Option<Vec<[f64; 2]>>,
+    },
 }
 
 /// Largest |angle| a reference may name (rad): 10 rad, about 573°, beyond any finger joint
@@ -112,6 +151,129 @@ fn check_pose(p: &mut Problems, n: usize, ctx: &RefContext, pose: &PerJoint) {
     if let Some((_, limits)) = ctx.hand.fingers.iter().find(|(f, _)| *f == ctx.finger) {
         super::limits::check_pose(p, "reference.pose", ctx.finger, &q, limits);
     }
+}
+
+/// A recorded reference of `n` joints from `file` (relative to the context's directory).
+fn recorded(
+    file: &Path,
+    unit: Unit,
+    n: usize,
+    ctx: &RefContext,
+    p: &mut Problems,
+) -> Option<Reference> {
+    let path = ctx.dir.join(file);
+    let loaded = ctx
+        .tables
+        .read(&path)
+        .and_then(|t| Recorded::from_table(&t, ctx.finger, unit, ctx.hand));
+    match loaded {
+        Ok(r) if r.joints() == n => Some(Reference::Recorded(Arc::new(r))),
+        Ok(_) => None,
+        Err(e) => {
+            p.add("reference.file", format!("{}: {e}", path.display()));
+            None
+        }
+    }
+}
+
+impl ReferenceToml {
+    /// The excitation of the context's finger (`self` is one), its keys and its joints'
+    /// ranges checked.
+    fn excitation(&self, n: usize, ctx: &RefContext, p: &mut Problems) -> Option<Reference> {
+        let ReferenceToml::Excitation {
+            base_frequency_hz,
+            harmonics,
+            peak_rate,
+            fill,
+            seed,
+            range,
+        } = self
+        else {
+            return None;
+        };
+        let spec = ExcitationSpec {
+            base_frequency_hz: *base_frequency_hz,
+            harmonics: *harmonics,
+            peak_rate: *peak_rate,
+            fill: *fill,
+            seed: *seed,
+        };
+        excitation(&spec, range.as_deref(), n, ctx, p)
+    }
+}
+
+/// The excitation of the context's finger, its keys and its joints' limits checked.
+fn excitation(
+    spec: &ExcitationSpec,
+    range: Option<&[[f64; 2]]>,
+    n: usize,
+    ctx: &RefContext,
+    p: &mut Problems,
+) -> Option<Reference> {
+    let f = p.positive(
+        "reference.base_frequency_hz",
+        spec.base_frequency_hz,
+        10.0,
+        " Hz",
+    );
+    let r = p.positive("reference.peak_rate", spec.peak_rate, 50.0, " rad/s");
+    let fill = p.positive("reference.fill", spec.fill, 1.0, "");
+    if !(1..=MAX_HARMONICS).contains(&spec.harmonics) {
+        p.add(
+            "reference.harmonics",
+            format!("must be 1 to {MAX_HARMONICS}, got {}", spec.harmonics),
+        );
+    }
+    let limits: Vec<(f64, f64)> = match range {
+        Some(r) if r.len() == n => r.iter().map(|[lo, hi]| (*lo, *hi)).collect(),
+        Some(r) => {
+            let m = format!("give one [min, max] per joint ({n}), got {}", r.len());
+            p.add("reference.range", m);
+            return None;
+        }
+        None => ctx
+            .hand
+            .fingers
+            .iter()
+            .find(|(f, _)| *f == ctx.finger)
+            .map(|(_, l)| l.to_vec())?,
+    };
+    let bad = |(lo, hi): &(f64, f64)| !(lo.is_finite() && hi.is_finite() && lo < hi);
+    if let Some(j) = limits.iter().take(n).position(bad) {
+        let why = if range.is_some() {
+            "must be finite with min < max, within ±10 rad"
+        } else {
+            "has no limits: give min_angle and max_angle, or reference.range"
+        };
+        p.add(
+            if range.is_some() {
+                "reference.range"
+            } else {
+                "reference.kind"
+            },
+            format!(
+                "an excitation moves within each joint's range: {} joint {} {why}",
+                ctx.finger,
+                j + 1
+            ),
+        );
+        return None;
+    }
+    if limits
+        .iter()
+        .any(|(lo, hi)| lo.abs() > MAX_ANGLE || hi.abs() > MAX_ANGLE)
+    {
+        p.add(
+            "reference.range",
+            format!("entries must be within ±{MAX_ANGLE} rad"),
+        );
+        return None;
+    }
+    let _ = (f?, r?, fill?);
+    Some(Reference::Excitation(Arc::new(Excitation::new(
+        spec,
+        &limits[..n],
+    ))))
 }
 
 impl ReferenceToml {
@@ -193,20 +355,9 @@ impl ReferenceToml {
                 };
                 (r, "min-jerk")
             }
+            ReferenceToml::Excitation { .. } => (self.excitation(n, ctx, p)?, "excitation"),
             ReferenceToml::Recorded { file, unit } => {
-                let path = ctx.dir.join(file);
-                let loaded = ctx
-                    .tables
-                    .read(&path)
-                    .and_then(|t| Recorded::from_table(&t, ctx.finger, *unit, ctx.hand));
-                match loaded {
-                    Ok(r) if r.joints() == n => (Reference::Recorded(Arc::new(r)), "recorded"),
-                    Ok(_) => return None,
-                    Err(e) => {
-                        p.add("reference.file", format!("{}: {e}", path.display()));
-                        return None;
-                    }
-                }
+                (recorded(file, *unit, n, ctx, p)?, "recorded")
             }
         };
         // Only this section's own problems decide.

@@ -32,6 +32,10 @@ pub struct Link {
     /// Viscous joint friction b (N m s/rad); default 0.
     #[serde(default)]
     pub friction: f64,
+    /// Coulomb joint friction c (N m), smoothed as c tanh(q̇ / 1e-3 rad/s); default 0. The
+    /// controller compensates it and plant-sim simulates it.
+    #[serde(default)]
+    pub coulomb: f64,
     /// Lower joint limit (rad), enforced by the plant.
     #[serde(default)]
     pub min_angle: Option<f64>,
@@ -48,6 +52,7 @@ impl Link {
             inertia,
             com: None,
             friction: 0.0,
+            coulomb: 0.0,
             min_angle: None,
             max_angle: None,
         }
@@ -71,7 +76,7 @@ pub enum ModelError {
     },
     #[error("link {link}: centre of mass {com} m lies outside the link [0, {length}] m")]
     ComOutside { link: usize, com: f64, length: f64 },
-    #[error("link {link}: friction must be finite and ≥ 0, got {value}")]
+    #[error("link {link}: friction and coulomb must be finite and ≥ 0, got {value}")]
     Friction { link: usize, value: f64 },
     #[error("link {link}: joint limits must be finite with min < max, got [{min}, {max}]")]
     Limits { link: usize, min: f64, max: f64 },
@@ -108,11 +113,10 @@ impl Finger {
                     length: l.length,
                 });
             }
-            if !(l.friction.is_finite() && l.friction >= 0.0) {
-                return Err(ModelError::Friction {
-                    link,
-                    value: l.friction,
-                });
+            for value in [l.friction, l.coulomb] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(ModelError::Friction { link, value });
+                }
             }
             let min = l.min_angle.unwrap_or(f64::NEG_INFINITY);
             let max = l.max_angle.unwrap_or(f64::INFINITY);
@@ -170,6 +174,7 @@ impl Finger {
             d.inertia[k] = l.inertia;
             d.com[k] = l.com_distance();
             d.friction[k] = l.friction;
+            d.coulomb[k] = l.coulomb;
             d.min[k] = l.min_angle.unwrap_or(f64::NEG_INFINITY);
             d.max[k] = l.max_angle.unwrap_or(f64::INFINITY);
         }
@@ -185,8 +190,8 @@ pub struct Dynamics<const J: usize> {
     pub inertia: [f64; J],
     pub com: [f64; J],
     pub friction: [f64; J],
-    /// Coulomb friction c (N m) of a simulated plant (`[plant]`), smoothed as
-    /// −c tanh(q̇ / [`COULOMB_SMOOTHING`]); zero in every model a controller uses.
+    /// Coulomb friction c (N m): the links' `coulomb`, plus a simulated plant's
+    /// (`[plant] coulomb_friction`), smoothed as −c tanh(q̇ / [`COULOMB_SMOOTHING`]).
     pub coulomb: [f64; J],
     pub min: [f64; J],
     pub max: [f64; J],

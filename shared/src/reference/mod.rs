@@ -1,6 +1,7 @@
 //! Desired trajectories z(t): joint angles with their exact rates and accelerations, and their
 //! sampling into a preview window.
 
+pub mod excitation;
 pub mod recorded;
 mod shift;
 
@@ -80,6 +81,8 @@ pub enum Reference {
     },
     /// Samples of a recorded file, interpolated shape-preserving; held outside.
     Recorded(Arc<Recorded>),
+    /// A band-limited Fourier series per joint, for identification.
+    Excitation(Arc<excitation::Excitation>),
 }
 
 impl Reference {
@@ -150,6 +153,7 @@ impl Reference {
                 (q0 + d * pos, d * vel, d * acc)
             }
             Reference::Recorded(r) => r.joint(k, t),
+            Reference::Excitation(e) => e.joint(k, t),
         }
     }
 

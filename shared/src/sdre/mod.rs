@@ -1,11 +1,13 @@
 //! The finite-horizon SDRE tracker of DESIGN.md §5.
 
 pub mod horizon;
+pub mod observer;
 pub mod parts;
 pub mod preview;
 pub mod tracker;
 
 pub use horizon::Horizon;
+pub use observer::{AnyObserver, MomentumObserver};
 pub use parts::{Laps, NoLaps, Part, PartClock};
 pub use tracker::{AnyTracker, Diagnostics, StepInput, StepOutput, Tracker, Weights};
 

@@ -12,6 +12,8 @@ pub enum Part {
     Predict,
     /// The checks of the reference sample and the state (`shared::check`).
     Check,
+    /// The disturbance observer's update (`controller.disturbance = "observer"`).
+    Observer,
     /// M, C, G at the state, M⁻¹, and the SDC pair A, B, E.
     Model,
     /// The steady-state Riccati solution Pss (Newton–Kleinman, warm), with its stability check.
@@ -28,9 +30,10 @@ pub enum Part {
 }
 
 impl Part {
-    pub const ALL: [Part; 8] = [
+    pub const ALL: [Part; 9] = [
         Part::Predict,
         Part::Check,
+        Part::Observer,
         Part::Model,
         Part::Riccati,
         Part::Lyapunov,
@@ -42,6 +45,7 @@ impl Part {
         match self {
             Part::Predict => "predict",
             Part::Check => "check",
+            Part::Observer => "observer",
             Part::Model => "model",
             Part::Riccati => "riccati",
             Part::Lyapunov => "lyapunov",
