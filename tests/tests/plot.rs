@@ -149,3 +149,47 @@ fn figures_have_their_text_without_any_system_font() {
     let title = ink_in_rows(&out.join("angles.png"), 5, 45);
     assert!(title > 0.002, "no title text drawn ({title})");
 }
+
+#[test]
+fn absurd_and_non_finite_values_are_drawn_at_the_edge_not_to_scale() {
+    let dir = scratch("plot-absurd");
+    let cfg = short_config(&dir, "thumb-sine-preview", 2.0);
+    let out = dir.join("run");
+    let o = hand(&[
+        "sim",
+        "--in-process",
+        "--config",
+        &cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    // A corrupted trajectory: a diverged angle every 100 rows, an infinite and a NaN rate.
+    let path = out.join("trajectory.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for (i, line) in lines.iter_mut().enumerate().skip(1) {
+        let mut f: Vec<String> = line.split(',').map(String::from).collect();
+        if i % 100 == 0 {
+            f[2] = "1e300".into();
+        }
+        if i == 777 {
+            f[4] = "inf".into();
+            f[5] = "NaN".into();
+        }
+        *line = f.join(",");
+    }
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let o = hand(&["plot", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    // Said, per panel: 20 diverged angles of joint 1, the two rates of joint 1 and 2.
+    assert!(
+        err.contains("angles.png: joint 1: 20 value(s) beyond ±1e9"),
+        "{err}"
+    );
+    // The scale is the sane values': the sine still fills its panel.
+    let (w, h, ink) = inspect(&out.join("angles.png"));
+    assert_eq!((w, h), (1200, 2 * 300 + 60));
+    assert!(ink > 0.01, "plot area blank ({ink})");
+}

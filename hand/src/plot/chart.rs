@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::Result;
 use plotters::prelude::*;
 
-use super::{range, register_font, Series, WIDTH};
+use super::{clamped, range, register_font, Series, WIDTH};
 
 /// Lines through the points of each series, a marker on every point, a legend.
 pub(crate) fn xy(
@@ -34,6 +34,7 @@ pub(crate) fn xy(
         .draw()?;
     for (name, points, color) in series {
         let c = *color;
+        let (points, _) = clamped(points, (0.0, y1));
         chart
             .draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2)))?
             .label(*name)

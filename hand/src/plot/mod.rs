@@ -100,9 +100,35 @@ impl Table {
     }
 }
 
+/// The largest magnitude a figure draws to scale (in its own unit: °, N m, µs, …); beyond it
+/// (a diverged run, a corrupted file) a value is drawn at the edge of its panel, and a
+/// non-finite one not at all, so that one absurd value neither hides the rest nor hangs the
+/// drawing.
+pub const ABSURD: f64 = 1e9;
+
+/// Whether a figure draws `v` to scale.
+fn sane(v: f64) -> bool {
+    v.is_finite() && v.abs() <= ABSURD
+}
+
+/// The points of a series within the panel's y range `y0..y1`: finite ones only, the rest
+/// clamped to the edge; and how many were not drawn to scale.
+fn clamped(points: &[(f64, f64)], (y0, y1): (f64, f64)) -> (Vec<(f64, f64)>, usize) {
+    let mut off = 0;
+    let out = points
+        .iter()
+        .filter(|(x, y)| x.is_finite() && !y.is_nan())
+        .map(|&(x, y)| {
+            off += usize::from(!sane(y));
+            (x, y.clamp(y0, y1))
+        })
+        .collect();
+    (out, off + points.iter().filter(|(_, y)| y.is_nan()).count())
+}
+
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite()) {
+    for v in values.filter(|v| sane(*v)) {
         lo = lo.min(v);
         hi = hi.max(v);
     }
@@ -151,11 +177,28 @@ fn panels(path: &Path, title: &str, y_label: &str, joints: &[Vec<Series>]) -> Re
     for (j, (area, series)) in areas.iter().zip(joints).enumerate() {
         let (x0, x1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
         let (y0, y1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
+        let drawn: Vec<_> = series.iter().map(|s| clamped(&s.1, (y0, y1))).collect();
+        let off: usize = drawn.iter().map(|d| d.1).sum();
+        if off > 0 {
+            tracing::warn!(
+                "{}: joint {}: {off} value(s) beyond ±{ABSURD:e} or not finite, drawn at the edge",
+                path.display(),
+                j + 1
+            );
+        }
+        let caption = if off > 0 {
+            format!(
+                "joint {} ({off} values beyond ±{ABSURD:e} or not finite, at the edge)",
+                j + 1
+            )
+        } else {
+            format!("joint {}", j + 1)
+        };
         let mut chart = ChartBuilder::on(area)
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(80)
-            .caption(format!("joint {}", j + 1), ("sans-serif", 18))
+            .caption(caption, ("sans-serif", 18))
             .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
@@ -163,10 +206,10 @@ fn panels(path: &Path, title: &str, y_label: &str, joints: &[Vec<Series>]) -> Re
             .y_desc(y_label)
             .label_style(("sans-serif", 14))
             .draw()?;
-        for (name, points, color) in series {
+        for ((name, _, color), (points, _)) in series.iter().zip(drawn) {
             let c = *color;
             chart
-                .draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2)))?
+                .draw_series(LineSeries::new(points, c.stroke_width(2)))?
                 .label(*name)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
