@@ -42,10 +42,9 @@ fn short_config(dir: &Path, name: &str, duration: f64) -> String {
     p.display().to_string()
 }
 
-#[test]
-fn sim_draws_the_run_figures() {
-    let dir = scratch("plot-inproc");
-    let cfg = short_config(&dir, "index-sine-preview", 2.0);
+/// A 2 s in-process `hand sim` of configuration `name` into `dir`/run (it must succeed).
+fn sim_in_process(dir: &Path, name: &str) -> (std::path::PathBuf, std::process::Output) {
+    let cfg = short_config(dir, name, 2.0);
     let out = dir.join("run");
     let o = hand(&[
         "sim",
@@ -55,7 +54,14 @@ fn sim_draws_the_run_figures() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (out, o)
+}
+
+#[test]
+fn sim_draws_the_run_figures() {
+    let dir = scratch("plot-inproc");
+    let (out, o) = sim_in_process(&dir, "index-sine-preview");
     let stdout = String::from_utf8_lossy(&o.stdout);
     for fig in ["angles", "errors", "torques"] {
         let p = out.join(format!("{fig}.png"));
@@ -153,17 +159,7 @@ fn figures_have_their_text_without_any_system_font() {
 #[test]
 fn absurd_and_non_finite_values_are_drawn_at_the_edge_not_to_scale() {
     let dir = scratch("plot-absurd");
-    let cfg = short_config(&dir, "thumb-sine-preview", 2.0);
-    let out = dir.join("run");
-    let o = hand(&[
-        "sim",
-        "--in-process",
-        "--config",
-        &cfg,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
+    let (out, _) = sim_in_process(&dir, "thumb-sine-preview");
     // A corrupted trajectory: a diverged angle every 100 rows, an infinite and a NaN rate.
     let path = out.join("trajectory.csv");
     let text = std::fs::read_to_string(&path).unwrap();
