@@ -230,3 +230,56 @@ fn a_finger_held_still_is_refused_naming_what_it_leaves_open() {
     );
     assert!(!dir.join("run/identified.toml").exists());
 }
+
+#[test]
+fn a_finger_of_the_whole_hand_is_identified_from_the_hands_run() {
+    let dir = scratch("identify-hand");
+    let cfg = dir.join("hexc.toml");
+    std::fs::write(
+        &cfg,
+        "name = \"hexc\"\npreset = \"hand\"\n[reference]\nkind = \"excitation\"\nfill = 0.5\n\
+         [run]\nduration = 10.0\nplant_substeps = 100\n[plant]\nmass_scale = 1.2\n\
+         viscous_friction = 0.001\ncoulomb_friction = 0.001\n[servo]\nallow_clipping = true\n",
+    )
+    .unwrap();
+    sim(&cfg, &dir.join("run"));
+    // A hand's run needs the finger named.
+    let o = identify(&dir.join("run"), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--finger"));
+    let o = identify(&dir.join("run"), &["--finger", "index"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The hand's configuration with the index's links identified, the others as they were.
+    let out = dir.join("run/identified.toml");
+    let doc: toml::Table = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let fingers = doc["finger"].as_array().unwrap();
+    assert_eq!(fingers.len(), 5);
+    for f in fingers {
+        let links = f["links"].as_array().unwrap();
+        let mass = |i: usize| links[i]["mass"].as_float().unwrap();
+        if f["name"].as_str() == Some("index") {
+            for (i, m0) in [0.045, 0.025, 0.017].into_iter().enumerate() {
+                let want = 1.2 * m0;
+                assert!(
+                    (mass(i) - want).abs() <= 0.05 * want,
+                    "index link {i}: {}",
+                    mass(i)
+                );
+                let b = links[i]["friction"].as_float().unwrap();
+                assert!(
+                    (b - 0.001).abs() <= 0.2 * 0.001,
+                    "index link {i}: viscous {b}"
+                );
+            }
+        } else if f["name"].as_str() == Some("thumb") {
+            assert_eq!((mass(0), mass(1)), (0.043, 0.031));
+        }
+    }
+    assert!(doc.get("plant").is_none());
+    let o = Command::new(bin("hand"))
+        .arg("validate")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -1,5 +1,6 @@
-//! `hand identify RUN_DIR [--out FILE] [--predict FILE]`: the base parameters of the run's
-//! finger from its `state.csv` and `command.csv`, and a configuration with the identified links.
+//! `hand identify RUN_DIR [--finger F] [--out FILE] [--predict FILE]`: the base parameters of
+//! the run's finger from its `state.csv` and `command.csv` (a hand's: finger F's, in its
+//! subdirectory), and the run's configuration with the identified links.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,6 +19,9 @@ pub struct IdentifyArgs {
     /// A run directory (`hand sim` or `hand run` of one finger): its `config.toml`,
     /// `state.csv` and `command.csv`.
     pub run: PathBuf,
+    /// The finger of a hand's run (its files are in RUN/F/); required when the hand has several.
+    #[arg(long)]
+    pub finger: Option<String>,
     /// Where the identified configuration is written (default: RUN/identified.toml). An
     /// existing file is not replaced.
     #[arg(long)]
@@ -29,12 +33,17 @@ pub struct IdentifyArgs {
 
 pub fn identify(args: IdentifyArgs) -> Result<(), Failure> {
     let args = &args;
-    let cfg = run_config(&args.run.join("config.toml"))?;
-    let samples = read_samples(&args.run, cfg.joints()).map_err(usage)?;
+    let (cfg, hand) = run_config(&args.run.join("config.toml"), args.finger.as_deref())?;
+    let files = if hand {
+        args.run.join(&cfg.finger_name)
+    } else {
+        args.run.clone()
+    };
+    let samples = read_samples(&files, cfg.joints()).map_err(usage)?;
     let lengths: Vec<f64> = cfg.finger.links().iter().map(|l| l.length).collect();
     let (y, b) = fit::stack(&lengths, &samples);
     if let Some(model) = &args.predict {
-        let other = run_config(model)?;
+        let (other, _) = run_config(model, args.finger.as_deref())?;
         if other.joints() != cfg.joints() {
             return Err(usage(anyhow!(
                 "{}: {} joints, the run's finger has {}",
@@ -84,14 +93,21 @@ pub fn identify(args: IdentifyArgs) -> Result<(), Failure> {
         .out
         .clone()
         .unwrap_or_else(|| args.run.join("identified.toml"));
-    write_identified(&args.run.join("config.toml"), &out, &links).map_err(runtime)?;
+    let doc = args.run.join("config.toml");
+    write_identified(&doc, &cfg.finger_name, &out, &links).map_err(runtime)?;
     println!("wrote {}", out.display());
     Ok(())
 }
 
-/// The run's configuration (one finger).
-fn run_config(path: &Path) -> Result<Config, Failure> {
-    config::load(path).map_err(|e| usage(anyhow!("{e}")))
+/// The configuration of the run's finger (`finger` of a hand), and whether it is a hand of
+/// several.
+fn run_config(path: &Path, finger: Option<&str>) -> Result<(Config, bool), Failure> {
+    let hand = config::load_hand(path).map_err(|e| usage(anyhow!("{e}")))?;
+    let several = hand.fingers.len() > 1;
+    let cfg = hand
+        .select(finger, path)
+        .map_err(|e| usage(anyhow!("{e}")))?;
+    Ok((cfg, several))
 }
 
 /// The table of estimates against the model's values.
@@ -209,30 +225,38 @@ fn read_rows(
     Ok(out)
 }
 
-/// The run's configuration with its finger's links replaced by `links` and no `[plant]` (the
-/// identified model is the finger now), written to `out` (never over an existing file).
-fn write_identified(run_config: &Path, out: &Path, links: &[Link]) -> anyhow::Result<()> {
+/// The run's configuration with finger `name`'s links replaced by `links` (its preset dropped)
+/// and no `[plant]` (the identified model is the finger now), written to `out` (never over an
+/// existing file).
+fn write_identified(
+    run_config: &Path,
+    name: &str,
+    out: &Path,
+    links: &[Link],
+) -> anyhow::Result<()> {
     let text = shared::files::read_text(run_config, shared::files::MAX_CONFIG_BYTES)?;
     let mut doc: toml::Table = toml::from_str(&text)?;
     doc.remove("plant");
-    let finger = doc
-        .get("finger")
-        .and_then(|f| f.as_table())
-        .cloned()
-        .ok_or_else(|| anyhow!("{}: no [finger] table", run_config.display()))?;
-    let mut f = toml::Table::new();
-    if let Some(n) = finger.get("name") {
-        f.insert("name".into(), n.clone());
-    }
-    f.insert("links".into(), toml::Value::try_from(links)?);
-    for k in ["initial_angles", "initial_rates", "controller", "reference"] {
-        if let Some(v) = finger.get(k) {
-            f.insert(k.into(), v.clone());
+    let set = |t: &mut toml::Table| -> anyhow::Result<()> {
+        t.remove("preset");
+        t.insert("links".into(), toml::Value::try_from(links)?);
+        Ok(())
+    };
+    let missing = || anyhow!("{}: no [finger] `{name}`", run_config.display());
+    match doc.get_mut("finger") {
+        Some(toml::Value::Table(t)) => set(t)?,
+        Some(toml::Value::Array(fingers)) => {
+            let t = fingers
+                .iter_mut()
+                .filter_map(|f| f.as_table_mut())
+                .find(|f| f.get("name").and_then(|n| n.as_str()) == Some(name))
+                .ok_or_else(missing)?;
+            set(t)?
         }
+        _ => return Err(missing()),
     }
-    doc.insert("finger".into(), toml::Value::Table(f));
     let body = format!(
-        "# The finger identified by `hand identify` from {}.\n{}",
+        "# Finger `{name}` identified by `hand identify` from {}.\n{}",
         run_config.parent().unwrap_or(Path::new(".")).display(),
         toml::to_string(&doc)?
     );
