@@ -113,6 +113,7 @@ impl Chain<'_> {
     }
 
     /// τ = M q̈ + C q̇ + G for this chain (no friction), at one state.
+    #[cfg(test)]
     fn torque(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> Vec<f64> {
         let n = q.len();
         let th = absolute(q);
@@ -194,9 +195,12 @@ pub fn momentum_columns(lengths: &[f64], q: &[f64], qd: &[f64]) -> (Vec<Vec<f64>
     (ps, betas)
 }
 
-/// The regressor at one state: one column (n torques) per base parameter, [`PER_LINK`] per link
-/// in [`NAMES`] order. `lengths` are the links' lengths.
-pub fn columns(lengths: &[f64], q: &[f64], qd: &[f64], qdd: &[f64]) -> Vec<Vec<f64>> {
+/// The inverse-dynamics regressor at one state: one column (n torques) per base parameter,
+/// [`PER_LINK`] per link in [`NAMES`] order. `lengths` are the links' lengths. The fit uses the
+/// momentum form ([`momentum_columns`]); this form is the tests' check of the linear form against
+/// the model's own M q̈ + C q̇ + G.
+#[cfg(test)]
+fn columns(lengths: &[f64], q: &[f64], qd: &[f64], qdd: &[f64]) -> Vec<Vec<f64>> {
     let n = lengths.len();
     let zero = vec![0.0; n];
     (0..PER_LINK * n)

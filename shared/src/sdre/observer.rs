@@ -151,12 +151,6 @@ impl AnyObserver {
     pub fn update(&mut self, t: f64, q: &[f64], qd: &[f64], tau: &[f64]) -> [f64; MAX_JOINTS] {
         each!(self, o => padded(o.update(t, q, qd, tau)))
     }
-    pub fn estimate(&self) -> [f64; MAX_JOINTS] {
-        each!(self, o => padded(o.estimate()))
-    }
-    pub fn reset(&mut self) {
-        each!(self, o => o.reset())
-    }
 }
 
 #[cfg(test)]
