@@ -152,8 +152,9 @@ impl ProcessSet {
         Ok(set)
     }
 
-    /// Start an ended child again with the same arguments; its PID.
-    pub fn restart(&mut self, name: &Member) -> Result<u32> {
+    /// Start an ended child again with its arguments changed by `adjust` (kept for the next
+    /// restart); its PID.
+    pub fn restart(&mut self, name: &Member, adjust: impl FnOnce(&mut ProcArgs)) -> Result<u32> {
         let path = binary(name.kind.name())?;
         let c = self
             .children
@@ -163,6 +164,7 @@ impl ProcessSet {
         if let Some(r) = c.reader.take() {
             let _ = r.join();
         }
+        adjust(&mut c.args);
         let fresh = start(name.clone(), &c.args, &path)?;
         *c = fresh;
         Ok(c.child.id())

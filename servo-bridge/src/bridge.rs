@@ -98,6 +98,26 @@ impl<'c> Bridge<'c> {
         }
     }
 
+    /// Go on from a state the set published (a restarted bridge): the twin starts there and
+    /// every channel's output from that state's pulse, re-engaging from it at its rate limit
+    /// (else [`REENGAGE_RATE`]) rather than from neutral: the finger has not moved far while
+    /// the bridge was away, so its first frame is where the last one left the servos.
+    pub fn resume(&mut self, q: &[f64], qd: &[f64]) {
+        let cfg = self.cfg;
+        self.twin = Plant::new(&cfg.finger, q, qd, cfg.plant_substeps);
+        for (i, c) in cfg.servo.channels.iter().enumerate() {
+            let from = raw_pulse(c, q).map_or(c.neutral, |p| p.clamp(c.min, c.max));
+            self.limiters[i] = RateLimiter::at(from);
+            self.last_safe[i] = Some(from);
+            self.reengaging[i] = true;
+        }
+    }
+
+    /// The finger this bridge drives.
+    pub fn finger(&self) -> &str {
+        &self.cfg.finger_name
+    }
+
     /// The twin (what the state published carries).
     pub fn twin(&self) -> &Plant {
         &self.twin

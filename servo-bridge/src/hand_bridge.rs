@@ -4,8 +4,9 @@
 //! measurements. A finger whose commands stop is held and then made safe by its own fail-safe
 //! while the others keep tracking in the same frames.
 
-use shared::config::{Config, MAX_FINGERS};
+use shared::config::{Config, ConfigError, MAX_FINGERS};
 use shared::msg::{OutputState, MAX_CHANNELS};
+use shared::process::Resume;
 
 use crate::bridge::{Bridge, Change};
 use crate::serial_line::{Frame, Written};
@@ -54,6 +55,17 @@ impl<'c> HandBridge<'c> {
             channels,
             inputs,
             parts: Box::new([[blank; MAX_FINGERS]; PARTS_RING]),
+        }
+    }
+
+    /// Start the named fingers' twins and outputs from the given states ([`Bridge::resume`]).
+    /// Checked first by [`check_resume`].
+    pub fn resume(&mut self, states: &[Resume]) {
+        for r in states {
+            if let Some(b) = self.fingers.iter_mut().find(|b| b.finger() == r.finger) {
+                b.resume(&r.q, &r.qd);
+                tracing::info!("{}: twin and outputs resumed from {r}", r.finger);
+            }
         }
     }
 
@@ -140,6 +152,42 @@ impl<'c> HandBridge<'c> {
         }
         out
     }
+}
+
+/// Every `--resume` names a finger of the hand once, with one angle and rate per joint
+/// (non-finite values are refused when parsed); the fingers' configurations.
+pub fn check_resume(
+    fingers: &[(Config, shared::ipc::Bus)],
+    states: &[Resume],
+) -> Result<Vec<Config>, ConfigError> {
+    let fingers: Vec<Config> = fingers.iter().map(|(c, _)| c.clone()).collect();
+    let invalid = |message: String| ConfigError::Invalid {
+        path: "--resume".into(),
+        key: "resume".into(),
+        message,
+    };
+    for (i, r) in states.iter().enumerate() {
+        let Some(cfg) = fingers.iter().find(|c| c.finger_name == r.finger) else {
+            let names: Vec<&str> = fingers.iter().map(|c| c.finger_name.as_str()).collect();
+            return Err(invalid(format!(
+                "`{}` is not a finger of this hand ({})",
+                r.finger,
+                names.join(", ")
+            )));
+        };
+        if r.q.len() != cfg.joints() {
+            return Err(invalid(format!(
+                "{} has {} joints, the state gives {}",
+                r.finger,
+                cfg.joints(),
+                r.q.len()
+            )));
+        }
+        if states[..i].iter().any(|o| o.finger == r.finger) {
+            return Err(invalid(format!("{} is given twice", r.finger)));
+        }
+    }
+    Ok(fingers)
 }
 
 #[cfg(test)]

@@ -12,12 +12,17 @@ struct Args {
     /// Serial port of the servo board (overrides `servo.port`).
     #[arg(long)]
     port: Option<String>,
+    /// Start FINGER's twin from this state instead of the configuration's initial one
+    /// (FINGER=q1,q2,…/qd1,qd2,…, rad and rad/s; `hand` passes it to a restarted bridge).
+    #[arg(long, value_name = "FINGER=Q/QD")]
+    resume: Vec<shared::process::Resume>,
 }
 
 fn main() {
     let args = Args::parse();
     let mut pargs = args.common.into_proc_args();
     pargs.port = args.port;
+    pargs.resume = args.resume;
     std::process::exit(process_cli::run(
         shared::process::ProcessKind::ServoBridge,
         &pargs,

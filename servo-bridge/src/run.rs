@@ -116,30 +116,40 @@ impl Round {
     }
 }
 
-/// Run the bridge for every finger of the hand until each has had its last period's command
-/// (then linger) or `stop` is set: one board, one frame for every finger's channels.
-pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
-    let fingers = setup_hand(ProcessKind::ServoBridge, args)?;
-    let (cfg, bus) = &fingers[0];
-    let (path, board, errors) = open_board(args, cfg)?;
-    let (node, cleaned) = ipc::node(bus, ProcessKind::ServoBridge)?;
+/// Every finger's services, in finger order.
+fn open_sides(
+    node: &ipc::SvcNode,
+    fingers: &[(Config, ipc::Bus)],
+    stop: &AtomicBool,
+) -> Result<Vec<FingerSide>, ProcError> {
     let mut sides = Vec::with_capacity(fingers.len());
-    for (cfg, bus) in &fingers {
+    for (cfg, bus) in fingers {
         sides.push(FingerSide {
             side: PlantSide::open_buffered(
-                &node,
+                node,
                 bus,
                 cfg,
                 Source::ESTIMATED,
                 stop,
                 COMMAND_BUFFER,
             )?,
-            frames: Outlet::<ServoSample>::open(&node, bus, Stream::Servo)?,
+            frames: Outlet::<ServoSample>::open(node, bus, Stream::Servo)?,
             done: false,
             last_k: None,
         });
     }
-    let configs: Vec<Config> = fingers.iter().map(|(c, _)| c.clone()).collect();
+    Ok(sides)
+}
+
+/// Run the bridge for every finger of the hand until each has had its last period's command
+/// (then linger) or `stop` is set: one board, one frame for every finger's channels.
+pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
+    let fingers = setup_hand(ProcessKind::ServoBridge, args)?;
+    let (cfg, bus) = &fingers[0];
+    let configs = crate::hand_bridge::check_resume(&fingers, &args.resume)?;
+    let (path, board, errors) = open_board(args, cfg)?;
+    let (node, cleaned) = ipc::node(bus, ProcessKind::ServoBridge)?;
+    let mut sides = open_sides(&node, &fingers, stop)?;
     let mut all = cfg.servo.clone();
     all.channels = configs
         .iter()
@@ -163,6 +173,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let mut serial = SerialLine::start(line)
         .map_err(|e| ProcError::Runtime(format!("cannot start the serial thread: {e}")))?;
     let mut hand = HandBridge::new(&configs, monotonic_ns());
+    hand.resume(&args.resume);
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
     shared::process::sd::ready("servo-bridge");

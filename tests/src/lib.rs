@@ -2,6 +2,7 @@
 //! scratch directories.
 
 pub mod gw;
+pub mod set;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -13,6 +13,7 @@ use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
 use shared::msg::{CommandSample, ReferenceSample, ServoSample, StateSample};
 
 mod rows;
+mod trust;
 pub use rows::*;
 
 /// Commands whose publish stamps are kept for the command → plant stage (by sequence number,
@@ -309,6 +310,11 @@ impl Recorder {
             Stream::Command => self.last_cmd.map(|r| r.stamp.published_ns),
             Stream::Servo => self.last_servo.map(|r| r.stamp.published_ns),
         }
+    }
+
+    /// The newest state recorded.
+    pub fn last_state(&self) -> Option<&shared::msg::StateSample> {
+        self.last_state.as_ref().map(|r| &r.s)
     }
 
     /// The newest period with a command.

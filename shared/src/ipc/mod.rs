@@ -4,7 +4,7 @@
 //! in place and stamped, subscribers that take the newest sample and count sequence gaps.
 
 use std::fmt::Debug;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
@@ -24,6 +24,8 @@ use crate::probe::Transport;
 
 /// The service flavour used everywhere: inter-process, single-threaded ports.
 pub type Svc = ipc::Service;
+/// A node of the project's iceoryx2 service type.
+pub type SvcNode = Node<Svc>;
 
 /// The iceoryx2 release the project is built and tested with (the `Cargo.lock` pin; a test
 /// checks the two agree).
@@ -94,6 +96,9 @@ pub use attributes::{attributes_of, ATTR_JOINTS, ATTR_LAYOUT, ATTR_PERIOD, ATTR_
 
 mod inspect;
 mod node;
+mod peers;
+mod trust;
+pub use peers::{wait_for_peers, Probe};
 
 pub use inspect::{dead_nodes, reclaim_dead_nodes, services_under};
 
@@ -297,6 +302,8 @@ pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
     pub lost: u64,
     /// Samples dropped for a sequence number already seen (repeated or out of order).
     pub out_of_order: u64,
+    /// Whose samples are taken (everyone's unless [`Inlet::trust_only`]).
+    trust: trust::Trust,
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
@@ -384,6 +391,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             received: 0,
             lost: 0,
             out_of_order: 0,
+            trust: trust::Trust::default(),
         })
     }
 
@@ -446,7 +454,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             match self.subscriber.receive() {
                 Ok(Some(s)) => {
                     let stamp = *s.user_header();
-                    if self.count(&stamp, s.origin()) {
+                    if self.vet(s.origin()) && self.count(&stamp, s.origin()) {
                         return Ok(Some(s));
                     }
                 }
@@ -486,59 +494,5 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             Err(ListenerWaitError::InterruptSignal) => Ok(()),
             Err(e) => Err(svc_err(&self.name, "cannot wait for events", e)),
         }
-    }
-}
-
-/// A look at a stream's service without ports: who is connected.
-pub struct Probe<T: Debug + ZeroCopySend + 'static> {
-    name: String,
-    service: PubSub<T>,
-}
-
-impl<T: Debug + ZeroCopySend + 'static> Probe<T> {
-    pub fn open(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<Self, IpcError> {
-        Ok(Probe {
-            name: bus.service_name(stream),
-            service: open_pubsub::<T>(node, bus, stream)?,
-        })
-    }
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-    pub fn publishers(&self) -> usize {
-        self.service.dynamic_config().number_of_publishers()
-    }
-}
-
-/// Wait until every `(what, ready)` condition holds, polling; time out naming the first that
-/// does not. `stop` aborts the wait.
-pub fn wait_for_peers(
-    conditions: &mut [(&str, &str, &str, &mut dyn FnMut() -> bool)],
-    timeout: Duration,
-    stop: &dyn Fn() -> bool,
-) -> Result<(), IpcError> {
-    let start = Instant::now();
-    loop {
-        let mut missing = None;
-        for (i, (_, _, _, ready)) in conditions.iter_mut().enumerate() {
-            if !ready() {
-                missing = Some(i);
-                break;
-            }
-        }
-        let Some(i) = missing else { return Ok(()) };
-        if stop() {
-            return Err(IpcError::Stopped);
-        }
-        if start.elapsed() >= timeout {
-            let (service, needed, hint, _) = &conditions[i];
-            return Err(IpcError::PeerTimeout {
-                service: service.to_string(),
-                needed: needed.to_string(),
-                waited: start.elapsed().as_secs_f64(),
-                hint: hint.to_string(),
-            });
-        }
-        std::thread::sleep(Duration::from_millis(2));
     }
 }

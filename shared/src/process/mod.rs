@@ -8,6 +8,7 @@
 //! anything (the recorder subscribes before the set starts).
 
 pub mod plant_side;
+pub mod resume;
 pub mod sd;
 pub mod wake;
 
@@ -22,6 +23,7 @@ use crate::config::{self, Config, Mode, Wake};
 use crate::ipc::{Bus, IpcError};
 
 pub use crate::config::ProcessKind;
+pub use resume::Resume;
 
 /// What every process of the set is started with.
 #[derive(Debug, Clone)]
@@ -41,6 +43,9 @@ pub struct ProcArgs {
     pub finger: Option<String>,
     /// Log verbosity: −1 quiet, 0 normal, 1 debug, 2 trace.
     pub verbosity: i8,
+    /// The state each finger's twin starts from (servo-bridge only: a restarted bridge goes on
+    /// from the last state the set published).
+    pub resume: Vec<Resume>,
 }
 
 impl ProcArgs {
@@ -55,6 +60,7 @@ impl ProcArgs {
             port: None,
             finger: None,
             verbosity: 0,
+            resume: Vec::new(),
         }
     }
 
@@ -74,6 +80,9 @@ impl ProcArgs {
         opt("--linger", Some(self.linger.to_string()));
         opt("--port", self.port.clone());
         opt("--finger", self.finger.clone());
+        for r in &self.resume {
+            opt("--resume", Some(r.to_string()));
+        }
         match self.verbosity {
             ..=-1 => a.push("-q".into()),
             0 => {}

@@ -6,8 +6,12 @@
 //! out: the consumer's own count of rejected samples, and any output that is not finite or
 //! out of range.
 //!
-//! `fault-fixture --config C --prefix P --role reference|state|command`, or
+//! `fault-fixture --config C --prefix P --role reference|state|command|hijack`, or
 //! `fault-fixture --role stuck-node --timeout S`
+//!
+//! `hijack` races a restarting controller for the command stream's free publisher slot: it
+//! tries to take it (reclaiming dead nodes) until it has it, then publishes forged commands
+//! (periods from [`FORGED_K`]) for a second and prints `{"took": true, "sent": N}`.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -20,6 +24,48 @@ use shared::clock::monotonic_ns;
 use shared::config::Config;
 use shared::ipc::{Bus, Inlet, Stream, Svc};
 use shared::msg::{blank, CommandSample, ReferenceSample, Stamp, StateSample};
+
+/// The first period of a hijacker's forged commands (no run has that many).
+const FORGED_K: u64 = 900_000_000;
+
+/// `--role hijack`: take the command publisher as soon as it is free, then forge commands.
+fn hijack(node: &Node<Svc>, bus: &Bus, cfg: &Config) -> serde_json::Value {
+    let name = bus.service_name(Stream::Command);
+    let sname = ServiceName::new(&name).expect("service name");
+    let service = node
+        .service_builder(&sname)
+        .publish_subscribe::<CommandSample>()
+        .user_header::<Stamp>()
+        .open()
+        .expect("the command service");
+    let event = node.service_builder(&sname).event().open().expect("events");
+    let start = Instant::now();
+    let publisher = loop {
+        if let Ok(p) = service.publisher_builder().create() {
+            break p;
+        }
+        if start.elapsed() > Duration::from_secs(15) {
+            return serde_json::json!({ "took": false });
+        }
+        shared::ipc::reclaim_dead_nodes();
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    eprintln!("fault-fixture: took the command publisher");
+    let mut raw = Raw {
+        publisher,
+        notifier: event.notifier_builder().create().expect("notifier"),
+        seq: 0,
+    };
+    let n = cfg.joints() as u32;
+    let periods = (1.0 / cfg.period) as u64;
+    for i in 0..periods {
+        let mut c: CommandSample = blank();
+        (c.k, c.t, c.joints) = (FORGED_K + i, 0.0, n);
+        raw.send(c, None);
+        std::thread::sleep(Duration::from_secs_f64(cfg.period));
+    }
+    serde_json::json!({ "took": true, "sent": periods })
+}
 
 /// What the fixture does to period k (after 20 good ones, in a cycle of 10).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -204,6 +250,10 @@ fn main() {
     let lim = Limits::of(&cfg.finger);
     let n = cfg.joints();
     let mut seen = Seen::default();
+    if role == "hijack" {
+        println!("{}", hijack(&node, &bus, &cfg));
+        return;
+    }
     let sent = match role.as_str() {
         "reference" => {
             let gen = reference_gen::RefGen::new(&cfg);

@@ -16,26 +16,21 @@ use crate::failure::{runtime, usage, Failure};
 use crate::memory::MemoryWatch;
 use crate::prefix_lock::PrefixLock;
 use crate::recorder::Recorder;
-use crate::restart::{Decision, Restarts};
-use crate::sim_cmd::{install_handler, interrupted, label, write_summary, Report};
-use crate::supervise::{describe, Member, ProcessSet};
+use crate::restart::Restarts;
+use crate::sim_cmd::{install_handler, label, write_summary, Report};
+use crate::supervise::{Member, ProcessSet};
+
+mod end;
+mod watch;
+
+use end::{conclude, End};
+use watch::{watch, Watched};
 
 static VERBOSITY: std::sync::atomic::AtomicI8 = std::sync::atomic::AtomicI8::new(0);
 
 /// The log verbosity the processes of every set are started with (hand's own -v/-q).
 pub fn set_verbosity(v: i8) {
     VERBOSITY.store(v, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// How a process run ended.
-enum End {
-    Complete,
-    Interrupted,
-    /// A child ended and was not restarted (why not, when the policy would restart).
-    ChildDied(Member, ExitStatus, String),
-    Stalled(f64),
-    /// No frame from the servo bridge for this long (s): killed, the safe frame written.
-    BridgeHung(f64),
 }
 
 /// Run the process set of `hand` with plant-sim, record into `out`, print the reports and
@@ -131,7 +126,12 @@ pub fn processes_with(
         ProcessSet::spawn(&members(hand, plant, &common, plant_port.clone())).map_err(runtime)?;
     let mut memory = MemoryWatch::default();
     let mut restarts = Restarts::new(cfg);
+    let members: Vec<u32> = set.pids().into_iter().map(|(_, p)| p).collect();
+    for r in &mut recorders {
+        r.trust_only(&members);
+    }
     let mut watched = Watched {
+        members,
         hand,
         set: &mut set,
         memory: &mut memory,
@@ -253,123 +253,6 @@ fn write_config(source: &ConfigFile, out: &Path) -> Result<std::path::PathBuf, F
     Ok(cfg_path)
 }
 
-/// When the memory of a set is first taken: once it is warm (5 % of the run, 0.5 to 10 s).
-fn warm_after(cfg: &Config) -> Duration {
-    Duration::from_secs_f64((cfg.duration * 0.05).clamp(0.5, 10.0))
-}
-
-/// What a run's watch looks after besides the recorder.
-struct Watched<'a> {
-    hand: &'a Hand,
-    set: &'a mut ProcessSet,
-    memory: &'a mut MemoryWatch,
-    restarts: &'a mut Restarts,
-    /// The bridge's serial port (runs with the servo bridge).
-    port: Option<&'a str>,
-    /// When the bridge was last (re)started (CLOCK_MONOTONIC ns).
-    bridge_started_ns: u64,
-}
-
-/// A child ended: restart it (the bridge's outputs made safe first) or end the run.
-fn ended(
-    w: &mut Watched,
-    name: Member,
-    status: ExitStatus,
-    at_s: f64,
-) -> Result<Option<End>, Failure> {
-    match w.restarts.decide(&name, &status) {
-        Decision::End(why) => Ok(Some(End::ChildDied(name, status, why))),
-        Decision::Restart => {
-            eprintln!(
-                "hand: {name} {} at {at_s:.3} s; restarting it",
-                describe(&status)
-            );
-            if let (ProcessKind::ServoBridge, Some(port)) = (name.kind, w.port) {
-                bridge_watch::safe_on_the_wire(w.hand, port);
-            }
-            let pid = w.set.restart(&name).map_err(runtime)?;
-            if name.kind == ProcessKind::ServoBridge {
-                w.bridge_started_ns = shared::clock::monotonic_ns();
-            }
-            w.restarts.record(&name, &status, at_s, pid);
-            Ok(None)
-        }
-    }
-}
-
-/// The memory of the set, taken once it is warm.
-fn take_memory(w: &mut Watched) {
-    let children: Vec<(String, u32)> = w
-        .set
-        .pids()
-        .into_iter()
-        .map(|(k, p)| (k.to_string(), p))
-        .collect();
-    w.memory.snapshot_start(&children);
-}
-
-/// Record until every finger's last period's command, an interruption, a child that ended
-/// and was not restarted, or a stall; take the set's memory once it is warm.
-fn watch(hand: &Hand, recorders: &mut [Recorder], w: &mut Watched) -> Result<End, Failure> {
-    let cfg = &hand.fingers[0];
-    let periods = cfg.steps() + 1;
-    let last = cfg.steps() as u64;
-    let mut progress = crate::progress::Progress::new(cfg.duration > 1.0, periods as u64);
-    let mut last_activity = Instant::now();
-    let mut seen = 0u64;
-    let stall_after = cfg.peer_timeout + 5.0 + 20.0 * cfg.period;
-    let started = Instant::now();
-    let end = loop {
-        if !w.memory.started() && started.elapsed() >= warm_after(cfg) {
-            take_memory(w);
-        }
-        if let Err(e) = poll_all(recorders, Duration::from_millis(10)) {
-            w.set.stop(Duration::from_millis(700));
-            return Err(runtime(e));
-        }
-        let samples: u64 = recorders.iter().map(|r| r.samples).sum();
-        if samples != seen {
-            seen = samples;
-            last_activity = Instant::now();
-        }
-        let done = |r: &Recorder| r.last_command_k().map_or(0, |k| k + 1);
-        let k = recorders.iter().map(done).min().unwrap_or(0);
-        progress.update(k, || {
-            let st: Vec<_> = recorders.iter().flat_map(|r| r.stats()).collect();
-            let lost: u64 = st.iter().map(|s| s.lost + s.lost_by_consumer).sum();
-            let misses: u64 = st.iter().map(|s| s.deadline_misses).sum();
-            format!(", deadline misses {misses}, samples lost {lost}")
-        });
-        if recorders.iter().all(|r| r.last_command_k() == Some(last)) {
-            break End::Complete;
-        }
-        if interrupted() {
-            break End::Interrupted;
-        }
-        if let Some((name, status)) = w.set.ended() {
-            let at = started.elapsed().as_secs_f64();
-            if let Some(end) = ended(w, name, status, at)? {
-                break end;
-            }
-        }
-        w.restarts.watch(|finger, s| {
-            let i = finger.and_then(|f| hand.fingers.iter().position(|c| c.finger_name == f));
-            recorders[i.unwrap_or(0)].last_published(s)
-        });
-        if let Some(gap) = w
-            .port
-            .and_then(|_| bridge_watch::silent(hand, recorders, w.bridge_started_ns))
-        {
-            break End::BridgeHung(gap);
-        }
-        if last_activity.elapsed().as_secs_f64() > stall_after {
-            break End::Stalled(last_activity.elapsed().as_secs_f64());
-        }
-    };
-    progress.finish();
-    Ok(end)
-}
-
 /// The report of what was recorded, with the run directory completed.
 /// What the report holds besides what the recorder saw.
 struct Extra {
@@ -439,85 +322,4 @@ fn record(
         println!("wrote {}/{{config.toml,{files}}}", out.display());
     }
     Ok(reports)
-}
-
-/// The outcome of a run from how it ended and how its processes exited.
-fn conclude(
-    end: End,
-    reports: Vec<Report>,
-    statuses: &[(Member, ExitStatus)],
-    last_words: &[String],
-    set: &mut ProcessSet,
-    max_untracked: f64,
-) -> Result<Vec<Report>, Failure> {
-    match end {
-        End::Complete => {
-            // A controller whose steps failed exits 1 for that reason: the run says why.
-            let failed: usize = reports.iter().map(|r| r.failed_steps).sum();
-            let bad: Vec<String> = statuses
-                .iter()
-                .filter(|(k, s)| {
-                    let explained =
-                        failed > 0 && k.kind == ProcessKind::Controller && s.code() == Some(1);
-                    !(s.success() || explained)
-                })
-                .map(|(n, s)| {
-                    let words = set.last_words(n);
-                    format!(
-                        "{n} {}; its last words:\n  {}",
-                        describe(s),
-                        words.join("\n  ")
-                    )
-                })
-                .collect();
-            let mut problems = bridge_watch::untracked(&reports, max_untracked);
-            if failed > 0 {
-                problems.push(format!("{failed} controller steps failed"));
-            }
-            if !bad.is_empty() {
-                problems.push(format!("the run completed but {}", bad.join("\n")));
-            }
-            if !problems.is_empty() {
-                return Err(runtime(anyhow!(problems.join("; "))));
-            }
-            Ok(reports)
-        }
-        End::Interrupted => {
-            let st: Vec<String> = statuses
-                .iter()
-                .map(|(n, s)| format!("{n} {}", describe(s)))
-                .collect();
-            Err(crate::failure::Failure::Interrupted(anyhow!(
-                "interrupted; stopped the process set ({})",
-                st.join(", ")
-            )))
-        }
-        End::ChildDied(name, status, why) => {
-            let mut msg = format!(
-                "{name} {} during the run; stopped the others",
-                describe(&status)
-            );
-            if !why.is_empty() {
-                msg += &format!(" (not restarted: {why})");
-            }
-            if !last_words.is_empty() {
-                msg += &format!("\n{name}'s last words:\n  {}", last_words.join("\n  "));
-            }
-            // A child that refused its configuration (exit 2, e.g. a serial port that does not
-            // open) makes the run a configuration error too.
-            if status.code() == Some(2) {
-                Err(usage(anyhow!(msg)))
-            } else {
-                Err(runtime(anyhow!(msg)))
-            }
-        }
-        End::Stalled(s) => Err(runtime(anyhow!(
-            "the run stalled: no sample for {s:.1} s; stopped the process set"
-        ))),
-        End::BridgeHung(s) => Err(runtime(anyhow!(
-            "the servo bridge wrote no frame for {:.0} ms (servo.watchdog): hand killed it, \
-             wrote the safe frame to the board itself and stopped the set",
-            s * 1e3
-        ))),
-    }
 }
