@@ -89,32 +89,54 @@ fn the_grasp_through_the_bridge_equals_the_simulation_and_loses_no_command() {
             "{finger}"
         );
     }
-    let realtime = dir.join("realtime");
-    let cfg10 = config_copy(&dir, "hand-grasp", 10.0);
-    run(
-        &cfg10,
-        "realtime",
-        &format!("sgr-{}", std::process::id()),
-        &realtime,
-    );
-    for finger in FINGERS {
-        let lost = commands_lost(&realtime.join(finger).join("state.csv"));
-        let s = hand_tests::summary(&realtime.join(finger));
-        let misses: u64 = s["streams"]
+    // Realtime in every wake-up: the bridge takes every finger's command of every period.
+    for wake in ["event", "hybrid", "spin"] {
+        let realtime = dir.join(format!("realtime-{wake}"));
+        let cfg = config_copy(&dir, "hand-grasp", 4.0);
+        let text = std::fs::read_to_string(&cfg).unwrap();
+        assert!(!text.contains("[ipc]"), "the grasp sets its own [ipc]");
+        std::fs::write(&cfg, format!("{text}\n[ipc]\nwake = \"{wake}\"\n")).unwrap();
+        let prefix = format!("sgr{}-{}", &wake[..1], std::process::id());
+        run(&cfg, "realtime", &prefix, &realtime);
+        for finger in FINGERS {
+            realtime_took_every_command(&realtime, &lockstep, finger, wake);
+        }
+    }
+}
+
+/// A finger of a realtime run: no command lost at the bridge, no channel clipped; its
+/// tracking beside the lockstep run's (printed: how close it comes is the machine's).
+fn realtime_took_every_command(realtime: &Path, lockstep: &Path, finger: &str, wake: &str) {
+    let lost = commands_lost(&realtime.join(finger).join("state.csv"));
+    let s = hand_tests::summary(&realtime.join(finger));
+    let misses: u64 = s["streams"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|st| st["deadline_misses"].as_u64().unwrap_or(0))
+        .sum();
+    let rms = |s: &serde_json::Value| {
+        s["joints"]
             .as_array()
             .unwrap()
             .iter()
-            .map(|st| st["deadline_misses"].as_u64().unwrap_or(0))
-            .sum();
-        println!("{finger}: {lost} commands lost at the bridge, {misses} deadline misses");
-        assert_eq!(lost, 0, "{finger}: the bridge lost commands: {s}");
-        // No channel of the shipped table is ever clipped.
-        let channels = s["servo_outputs"]["channels"].as_array().unwrap();
-        assert!(!channels.is_empty());
-        for ch in channels {
-            assert_eq!(ch["frames_at_min"], 0, "{finger}: {ch}");
-            assert_eq!(ch["frames_at_max"], 0, "{finger}: {ch}");
-        }
+            .map(|j| j["rms_error_deg"].as_f64().unwrap())
+            .fold(0.0, f64::max)
+    };
+    let alone = hand_tests::summary(&lockstep.join(finger));
+    println!(
+        "{wake} {finger}: {lost} commands lost at the bridge, {misses} deadline misses, \
+         RMS error {:.4}° (lockstep {:.4}°)",
+        rms(&s),
+        rms(&alone)
+    );
+    assert_eq!(lost, 0, "{wake} {finger}: the bridge lost commands: {s}");
+    // No channel of the shipped table is ever clipped.
+    let channels = s["servo_outputs"]["channels"].as_array().unwrap();
+    assert!(!channels.is_empty());
+    for ch in channels {
+        assert_eq!(ch["frames_at_min"], 0, "{finger}: {ch}");
+        assert_eq!(ch["frames_at_max"], 0, "{finger}: {ch}");
     }
 }
 
