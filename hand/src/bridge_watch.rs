@@ -46,7 +46,7 @@ pub fn safe_on_the_wire(hand: &Hand, port: &str) {
         .and_then(|mut b| b.write_frame(&pulses, frame_ms).map_err(|e| e.to_string()));
     match written {
         Ok(()) => eprintln!("hand: the servo bridge died; wrote the safe frame to {port} ({} channels)", pulses.len()),
-        Err(e) => eprintln!("hand: error: the servo bridge died and the safe frame could not be written to {port}: {e}; the board's own serial timeout is the last safeguard (README, The servo bridge)"),
+        Err(e) => eprintln!("hand: error: the servo bridge died and the safe frame could not be written to {port}: {e}; the board's own serial timeout is the last safeguard (docs/servo-bridge.md)"),
     }
 }
 

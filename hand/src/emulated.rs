@@ -15,7 +15,7 @@ use shared::config::servo::{ChannelMap, Feedback};
 
 use crate::failure::{runtime, usage, Failure};
 
-/// The emulated board's servo model (README, The emulated board): on by default, a Futaba
+/// The emulated board's servo model (docs/servo-bridge.md, The emulated board): on by default, a Futaba
 /// S3114 at 4.8 V on the default channel table.
 #[derive(Debug, Clone, Args)]
 pub struct ModelArgs {

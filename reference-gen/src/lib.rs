@@ -1,4 +1,4 @@
-//! reference-gen: owns the clock and the desired trajectory z(t) (DESIGN.md §1, §3). [`RefGen`]
+//! reference-gen: owns the clock and the desired trajectory z(t) (docs/architecture.md §1, §3). [`RefGen`]
 //! fills the reference sample of period k with its preview window; [`run`] publishes one per
 //! period, in lockstep with the plant's state or on absolute deadlines.
 

@@ -1,4 +1,4 @@
-//! The bridge's fail-safe state machine (DESIGN.md §7) as a pure function of time and inputs:
+//! The bridge's fail-safe state machine (docs/architecture.md §7) as a pure function of time and inputs:
 //! a command older than `timeout_periods` periods holds the last safe pulses, one older than
 //! `silence` seconds releases or parks the servos, a fresh command tracks again.
 

@@ -1,4 +1,4 @@
-//! The bridge of a hand (DESIGN.md §1.2): one [`Bridge`] per finger (its twin, its fail-safe,
+//! The bridge of a hand (docs/architecture.md §1.2): one [`Bridge`] per finger (its twin, its fail-safe,
 //! its channels and feedback inputs), their pulses merged into one frame for the board, and
 //! each finger's share of a written frame taken back out for its own `servo` stream and its
 //! measurements. A finger whose commands stop is held and then made safe by its own fail-safe

@@ -1,8 +1,8 @@
-//! servo-bridge: the hardware half of the set (DESIGN.md §1, §6, §7). A hobby servo has no
+//! servo-bridge: the hardware half of the set (docs/architecture.md §1, §6, §7). A hobby servo has no
 //! feedback, so the bridge integrates the finger model under each command (the digital twin),
 //! publishes the twin's state on the state service plant-sim uses, and writes the twin's angles
 //! through the channel mapping to a Pololu Maestro or Lynxmotion SSC-32 at the servo frame rate,
-//! with the fail-safe of DESIGN.md §7.
+//! with the fail-safe of docs/architecture.md §7.
 //!
 //! * [`bridge::Bridge`]: the logic without the transport (twin, fail-safe, mapping, feedback);
 //! * [`failsafe`]: the Track/Hold/Silent state machine, a pure function of time;

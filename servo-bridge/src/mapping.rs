@@ -1,4 +1,4 @@
-//! Joint angles → servo pulse (DESIGN.md §6): each channel drives a weighted sum of joint angles
+//! Joint angles → servo pulse (docs/architecture.md §6): each channel drives a weighted sum of joint angles
 //! (a tendon): angle = Σ wᵢ qᵢ + offset; pulse = neutral + direction · gain · angle, clamped to
 //! [min, max] µs, then rate-limited. Non-finite values never produce a pulse.
 

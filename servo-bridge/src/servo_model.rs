@@ -11,7 +11,7 @@
 
 /// The servo's parameters. The defaults are a Futaba S3114 at 4.8 V on the default channel
 /// table (600 µs per 60°): its datasheet's 0.10 s/60° is 6000 µs/s; the lag, deadband and
-/// stiffness are typical of a micro servo, not datasheet figures (README, The emulated board).
+/// stiffness are typical of a micro servo, not datasheet figures (docs/servo-bridge.md, The emulated board).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoParams {
     /// No-load speed limit (µs of pulse per second).

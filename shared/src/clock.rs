@@ -1,4 +1,4 @@
-//! CLOCK_MONOTONIC time and absolute-deadline sleeping for periodic loops (DESIGN.md §8: sleep
+//! CLOCK_MONOTONIC time and absolute-deadline sleeping for periodic loops (docs/architecture.md §8: sleep
 //! to absolute deadlines with clock_nanosleep(TIMER_ABSTIME), never relative to now).
 
 use nix::errno::Errno;

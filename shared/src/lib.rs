@@ -1,4 +1,4 @@
-//! What every process of the hand controller shares, and nothing else (DESIGN.md §1.1): the
+//! What every process of the hand controller shares, and nothing else (docs/architecture.md §1.1): the
 //! samples, the finger model, linear algebra, the SDRE tracker, references, the configuration,
 //! and the process plumbing (iceoryx2 ports, clock, real-time setup, wake-up, peer wait,
 //! process arguments). Each process's own logic is in its crate.

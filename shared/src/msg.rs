@@ -1,4 +1,4 @@
-//! The samples exchanged between the processes (DESIGN.md §2): `repr(C)`, fixed-size,
+//! The samples exchanged between the processes (docs/architecture.md §2): `repr(C)`, fixed-size,
 //! pointer-free payloads written in place into loaned iceoryx2 samples, each with a [`Stamp`]
 //! user header. Processes connect only when type name, size and alignment match, so these types
 //! live here alone.
@@ -207,7 +207,7 @@ pub struct CommandSample {
 /// Most servo channels a bridge drives (a Mini Maestro 24 has 24).
 pub const MAX_CHANNELS: usize = 24;
 
-/// What the bridge's outputs were doing when it wrote a frame (DESIGN.md §7; a `u32` on the
+/// What the bridge's outputs were doing when it wrote a frame (docs/architecture.md §7; a `u32` on the
 /// wire).
 // repr(C) with one u32 field: the layout of a u32 (iceoryx2's derive requires repr(C)).
 #[repr(C)]
@@ -234,7 +234,7 @@ impl OutputState {
     }
 }
 
-/// One servo frame as the bridge wrote it to the board (the `servo` stream of DESIGN.md §2).
+/// One servo frame as the bridge wrote it to the board (the `servo` stream of docs/architecture.md §2).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
 #[type_name("hand::v2::ServoSample")]

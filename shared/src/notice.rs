@@ -1,4 +1,4 @@
-//! Log lines from a periodic loop without allocating, locking or writing there (DESIGN.md §8):
+//! Log lines from a periodic loop without allocating, locking or writing there (docs/architecture.md §8):
 //! the loop posts a [`Notice`] (plain data: a static text and up to four values) into a bounded
 //! lock-free queue allocated once at start ([`start`]), and a thread of the process formats and
 //! logs it through `tracing`. A full queue drops the notice and counts it; the count is logged

@@ -1,4 +1,4 @@
-//! Real-time setup of a process, applied once at start (DESIGN.md §3, issue "hand bench"):
+//! Real-time setup of a process, applied once at start (docs/architecture.md §3, issue "hand bench"):
 //! SCHED_FIFO priority (thread-priority), CPU affinity and `mlockall`. Each request is tried
 //! independently; what was granted is read back from the kernel and reported in one line, and a
 //! refusal (no privilege) degrades to normal scheduling with a warning instead of failing.

@@ -482,16 +482,9 @@ fn schema_keys() -> std::collections::BTreeSet<String> {
 }
 
 #[test]
-fn the_readme_documents_every_key_of_the_schema_and_no_other() {
-    let readme =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
-            .unwrap();
-    let start = readme.find("## Configuration").unwrap();
-    let end = start
-        + readme[start..]
-            .find("\n## ")
-            .unwrap_or(readme.len() - start);
-    let section = &readme[start..end];
+fn the_configuration_reference_documents_every_key_of_the_schema_and_no_other() {
+    let page = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/configuration.md");
+    let section = &std::fs::read_to_string(page).unwrap();
     // First column of the table: `a.b`, `.c` (a sibling of the key before it).
     let mut documented = std::collections::BTreeSet::new();
     for row in section.lines().filter(|l| l.starts_with("| `")) {
@@ -513,7 +506,7 @@ fn the_readme_documents_every_key_of_the_schema_and_no_other() {
     for key in &documented {
         assert!(
             schema.contains(key),
-            "README documents `{key}`, which the schema lacks"
+            "docs/configuration.md documents `{key}`, which the schema lacks"
         );
     }
     // Sections and tables (keys with keys below them) are documented by their keys.
@@ -530,7 +523,7 @@ fn the_readme_documents_every_key_of_the_schema_and_no_other() {
             documented.contains(key)
                 || section.contains(&format!("`{last}`"))
                 || documented.iter().any(|d| d.ends_with(&format!(".{last}"))),
-            "the schema's `{key}` is not in the README's configuration table"
+            "the schema's `{key}` is not in docs/configuration.md's table"
         );
     }
 }

@@ -1,4 +1,4 @@
-//! The hand's configuration (DESIGN.md §1.2): `[[finger]]` lists, `preset = "hand"`, the hand's
+//! The hand's configuration (docs/architecture.md §1.2): `[[finger]]` lists, `preset = "hand"`, the hand's
 //! sections as defaults, one servo table naming fingers; valid and invalid cases.
 
 use std::path::Path;

@@ -1,4 +1,4 @@
-//! The whole hand through the real binaries (DESIGN.md §1.2): one reference-gen, one
+//! The whole hand through the real binaries (docs/architecture.md §1.2): one reference-gen, one
 //! controller per finger, one plant-sim, in lockstep; every finger's trajectory equals its own
 //! single-finger in-process run bit for bit, and the recorded grasp is tracked.
 

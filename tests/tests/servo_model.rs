@@ -66,7 +66,7 @@ fn rows(log: &Path) -> Vec<(u64, f64, Option<f64>)> {
 }
 
 /// The model's definition integrated by explicit Euler in 1 µs steps: speed 6000 µs/s, lag
-/// 0.02 s, deadband ±2 µs (the defaults the README documents).
+/// 0.02 s, deadband ±2 µs (the defaults docs/servo-bridge.md documents).
 fn euler(mut x: f64, target: f64, dt: f64) -> f64 {
     let (v, tau, db, h) = (6000.0, 0.02, 2.0, 1e-6);
     for _ in 0..(dt / h).round() as u64 {

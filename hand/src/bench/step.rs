@@ -1,4 +1,4 @@
-//! `hand bench step`: where a controller step spends its time, part by part (DESIGN.md §5),
+//! `hand bench step`: where a controller step spends its time, part by part (docs/architecture.md §5),
 //! at the states and references of a real closed-loop run, for each schedule: `measured`
 //! solves everything on the critical path; `predicted` leaves the checks and the control law
 //! there and solves the rest in the period before.

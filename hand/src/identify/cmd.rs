@@ -73,7 +73,7 @@ pub fn identify(args: IdentifyArgs) -> Result<(), Failure> {
         usage(anyhow!(
             "{}: the run does not determine {} (condition number {:.1e}); the finger must move \
              through its range at varied rates: record a run with reference.kind = \
-             \"excitation\" (README, \"Identification\")",
+             \"excitation\" (docs/controller.md, \"Identification\")",
             args.run.display(),
             names.join(", "),
             u.condition

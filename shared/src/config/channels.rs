@@ -1,5 +1,5 @@
 //! One servo channel of the `[servo]` table: the joints it follows and its calibration
-//! (DESIGN.md §6), and its own checks.
+//! (docs/architecture.md §6), and its own checks.
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! `[controller]`: the SDRE variant, its weights and the preview window (DESIGN.md §5).
+//! `[controller]`: the SDRE variant, its weights and the preview window (docs/architecture.md §5).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

@@ -1,5 +1,5 @@
 //! A finger of the hand (`[finger]`, or one `[[finger]]` of several): a preset or explicit
-//! links (DESIGN.md §4), its name, and optionally its own controller, reference and initial
+//! links (docs/architecture.md §4), its name, and optionally its own controller, reference and initial
 //! state (else the hand's `[controller]`, `[reference]` and `[run]` apply).
 
 use schemars::JsonSchema;

@@ -1,4 +1,4 @@
-//! The hand (DESIGN.md §1.2): one `[finger]` (a hand of one), a `[[finger]]` list, or
+//! The hand (docs/architecture.md §1.2): one `[finger]` (a hand of one), a `[[finger]]` list, or
 //! `preset = "hand"` (the five fingers); per finger its model, controller, reference and
 //! initial state, with the hand's sections as defaults; one configuration per finger.
 

@@ -1,4 +1,4 @@
-//! `[ipc]`: the services' prefix, the timing mode and how processes wake (DESIGN.md §2, §3).
+//! `[ipc]`: the services' prefix, the timing mode and how processes wake (docs/architecture.md §2, §3).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::check_name_into;
 use super::problems::Problems;
 
-/// How the process set runs (DESIGN.md §3).
+/// How the process set runs (docs/architecture.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {

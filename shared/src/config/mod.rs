@@ -1,7 +1,7 @@
 //! Run configuration: strict TOML (unknown keys are errors), one module per section with its
 //! defaults in its types and its own checks, validated whole before anything starts: every
 //! problem of a file is reported at once, each with its key path. Every key is documented in
-//! the README's "Configuration" section; `hand config schema` prints the JSON Schema.
+//! docs/configuration.md; `hand config schema` prints the JSON Schema.
 
 use std::path::{Path, PathBuf};
 

@@ -104,7 +104,7 @@ pub(crate) fn check_hand(fingers: &[Config], p: &mut Problems) -> Vec<String> {
                 p.add(
                     "servo.channels",
                     format!(
-                        "{line}. Give the channel an offset or gain that reaches the reference (README, the channel table), or set servo.allow_clipping = true to run clipped"
+                        "{line}. Give the channel an offset or gain that reaches the reference (docs/hand.md, The channel table), or set servo.allow_clipping = true to run clipped"
                     ),
                 );
             }

@@ -1,4 +1,4 @@
-//! The `[servo]` section's channel table (DESIGN.md §6): which board channel follows which
+//! The `[servo]` section's channel table (docs/architecture.md §6): which board channel follows which
 //! joints, and its calibration; the board, port, frame rate and fail-safe timings. The mapping
 //! from angles to pulses is the servo bridge's.
 
@@ -54,7 +54,7 @@ pub enum Silence {
     Park,
 }
 
-/// The servo bridge: board, port and channel table (DESIGN.md §6–7).
+/// The servo bridge: board, port and channel table (docs/architecture.md §6–7).
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoToml {

@@ -1,4 +1,4 @@
-//! iceoryx2 plumbing shared by every process (DESIGN.md §2, §8): one node per process with
+//! iceoryx2 plumbing shared by every process (docs/architecture.md §2, §8): one node per process with
 //! signal handling left to `ctrlc`, one publish-subscribe service per stream named
 //! `<prefix>/<finger>/<stream>` paired with an event service of the same name, samples written
 //! in place and stamped, subscribers that take the newest sample and count sequence gaps.

@@ -50,7 +50,7 @@ pub fn within_node_timeout<T>(name: &str, create: impl FnOnce() -> T) -> T {
             while !flag.load(Ordering::Acquire) {
                 if start.elapsed() > limit {
                     eprintln!(
-                        "error: creating the iceoryx2 node `{node}` did not finish within {:.1} s: iceoryx2's management segment ({}iceoryx2_…_global_mgmt under /dev/shm, state under /tmp/iceoryx2) is unusable, e.g. truncated by another local user; stop every iceoryx2 process, remove those files and start again (README, iceoryx2's shared memory)",
+                        "error: creating the iceoryx2 node `{node}` did not finish within {:.1} s: iceoryx2's management segment ({}iceoryx2_…_global_mgmt under /dev/shm, state under /tmp/iceoryx2) is unusable, e.g. truncated by another local user; stop every iceoryx2 process, remove those files and start again (docs/commands.md, iceoryx2's shared memory)",
                         limit.as_secs_f64(),
                         pinned_config().global.prefix.as_str()
                     );

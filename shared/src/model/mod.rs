@@ -1,5 +1,5 @@
 //! Planar n-link finger: parameters, presets and rigid-body dynamics
-//! M(q) q̈ + C(q, q̇) q̇ + G(q) + b q̇ = τ (DESIGN.md §4).
+//! M(q) q̈ + C(q, q̇) q̇ + G(q) + b q̇ = τ (docs/architecture.md §4).
 //!
 //! Joint angles are relative (q_k is link k against link k−1, link 1 against +x); gravity acts
 //! along −y. C is the Christoffel-symbol Coriolis matrix, so Ṁ − 2C is skew-symmetric.

@@ -1,4 +1,4 @@
-//! How a periodic loop waits (DESIGN.md §3): for its next sample, by blocking on the stream's
+//! How a periodic loop waits (docs/architecture.md §3): for its next sample, by blocking on the stream's
 //! event, by polling, or (hybrid) by sleeping to an absolute deadline `ipc.spin_margin` before
 //! the sample is due and polling from there; and, for reference-gen, for its next deadline.
 

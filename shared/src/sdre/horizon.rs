@@ -1,5 +1,5 @@
 //! Closed-form finite-horizon solution for a frozen (linear) model, in the overflow-free form of
-//! DESIGN.md §5.
+//! docs/architecture.md §5.
 //!
 //! With Acl = A − E Pss Hurwitz, D solving Acl D + D Aclᵀ = E, Φ = e^{Acl τ} and W = F − Pss:
 //!

@@ -1,4 +1,4 @@
-//! The finite-horizon SDRE tracker of DESIGN.md §5.
+//! The finite-horizon SDRE tracker of docs/architecture.md §5.
 
 pub mod horizon;
 pub mod observer;

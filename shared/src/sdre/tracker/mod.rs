@@ -131,7 +131,7 @@ impl<const J: usize, const N: usize, const M: usize, const K: usize> Tracker<J, 
 where
     SMatrix<f64, N, N>: Spectrum,
 {
-    /// Weights are scaled by their common largest entry (DESIGN.md §5); `weights` must have
+    /// Weights are scaled by their common largest entry (docs/architecture.md §5); `weights` must have
     /// N, J and N entries, all finite, Q and F ≥ 0, R > 0 (validated by the configuration).
     pub fn new(finger: &Finger, weights: &Weights, variant: Variant, tf: f64) -> Self {
         const { assert!(N == 2 * J && M == 4 * J) };
