@@ -6,7 +6,7 @@
 use shared::config::Hand;
 
 use crate::recorder::Recorder;
-use crate::sim_cmd::Report;
+use crate::report::Report;
 
 /// How long (s) since the bridge's newest frame, once that is longer than `servo.watchdog`
 /// (None before its first frame since it was started at `started_ns`: the stall check covers

@@ -15,7 +15,7 @@ use servo_bridge::board::Board;
 use servo_bridge::emulator::BoardKind;
 use servo_bridge::protocol::MAESTRO_ANALOG_INPUTS;
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {

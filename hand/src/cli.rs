@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -102,6 +102,11 @@ pub fn main() -> i32 {
     let verbosity = process_cli::log::verbosity(cli.verbose, cli.quiet);
     crate::set_run::set_verbosity(verbosity);
     let _log = process_cli::init_logging("hand", verbosity);
+    // Once, for every command (a command that polls the flag says so).
+    if let Err(f) = crate::base::signal::install() {
+        eprintln!("hand: error: {f}");
+        return f.code();
+    }
     match run(cli) {
         Ok(()) => 0,
         Err(f) => {

@@ -5,8 +5,8 @@
 //! A list visits a row's fields by mutable reference: writers read them, the wire's decoder
 //! fills them.
 
-use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
-use crate::run_files::Record;
+use crate::rows::Record;
+use crate::rows::{CmdRow, RefRow, ServoRow, StateRow};
 use shared::ipc::Stream;
 use shared::model::MAX_JOINTS;
 

@@ -13,7 +13,7 @@ use serde::Serialize;
 use shared::config::{self, Config, Hand};
 use shared::sdre::Variant;
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 use crate::inprocess::{run_in_process, Row};
 use crate::summary::{summarise, RunLabel};
 
@@ -107,10 +107,8 @@ pub fn compare(args: &CompareArgs) -> Result<(), Failure> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(&format!("compare-{}", cfg.name)));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating {}", out.display()))
-        .map_err(runtime)?;
+        .unwrap_or_else(|| crate::base::run_dir::run_dir(&format!("compare-{}", cfg.name)));
+    crate::base::run_dir::create(&out)?;
     let mut lines = Vec::new();
     let mut runs = Vec::new();
     for v in &variants {

@@ -13,7 +13,7 @@ use servo_bridge::servo_model::ServoParams;
 use shared::config;
 use shared::config::servo::{ChannelMap, Feedback};
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 
 /// The emulated board's servo model (docs/servo-bridge.md, The emulated board): on by default, a Futaba
 /// S3114 at 4.8 V on the default channel table.
@@ -242,7 +242,7 @@ pub fn emulate(a: EmulateArgs) -> Result<(), Failure> {
             a.link.display()
         )),
     })?;
-    crate::sim_cmd::install_handler()?;
+    crate::base::signal::polled()?;
     println!(
         "emulated {:?} board on {} ({})",
         a.board,
@@ -250,7 +250,7 @@ pub fn emulate(a: EmulateArgs) -> Result<(), Failure> {
         a.servo_model.describe()
     );
     let _ = std::io::stdout().flush();
-    while !crate::sim_cmd::interrupted() {
+    while !crate::base::signal::interrupted() {
         std::thread::sleep(Duration::from_millis(10));
     }
     write_board_log(&a.log, &b.snapshot(), &a.channels).map_err(runtime)?;

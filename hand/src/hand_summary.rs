@@ -6,8 +6,8 @@ use std::path::Path;
 use serde::Serialize;
 use shared::config::Hand;
 
-use crate::failure::{runtime, Failure};
-use crate::sim_cmd::Report;
+use crate::base::failure::{runtime, Failure};
+use crate::report::Report;
 
 /// One finger's line.
 #[derive(Debug, Clone, Serialize)]

@@ -1,5 +1,6 @@
 //! The `hand` operator CLI: validate, sim, run, bench, plot, monitor.
 
+pub mod base;
 pub mod bench;
 pub mod bridge_watch;
 pub mod calibrate;
@@ -7,7 +8,6 @@ pub mod cli;
 pub mod columns;
 pub mod compare;
 pub mod emulated;
-pub mod failure;
 pub mod gateway;
 pub mod hand_summary;
 pub mod identify;
@@ -21,10 +21,12 @@ pub mod plot;
 pub mod prefix_lock;
 pub mod progress;
 pub mod record_cmd;
-pub mod record_remote;
+
 pub mod recorder;
 pub mod remote;
+pub mod report;
 pub mod restart;
+pub mod rows;
 pub mod run_cmd;
 pub mod run_files;
 pub mod set_run;
@@ -33,4 +35,3 @@ pub mod soak;
 pub mod stream_csv;
 pub mod summary;
 pub mod supervise;
-pub mod timestamp;

@@ -53,7 +53,7 @@ impl<S> Meta<S> {
             schema_version: SCHEMA_VERSION,
             hand_version: env!("CARGO_PKG_VERSION"),
             iceoryx2_version: shared::ipc::ICEORYX2_VERSION,
-            started_utc: crate::timestamp::iso_utc(),
+            started_utc: crate::base::run_dir::iso_utc(),
             settings,
         }
     }

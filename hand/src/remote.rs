@@ -222,7 +222,7 @@ impl RemoteSet {
             .filter_map(|t| t.strip_prefix(&head)?.split_once("/alive/"))
             .map(|(f, _)| f.to_string())
             .collect();
-        crate::monitor::rank_fingers(&mut out);
+        crate::base::fingers::rank_fingers(&mut out);
         out
     }
 }

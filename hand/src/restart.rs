@@ -5,27 +5,12 @@ use std::collections::VecDeque;
 use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
 use shared::config::{Config, Mode, Restart};
 use shared::ipc::Stream;
 use shared::process::ProcessKind;
 
+use crate::report::RestartRecord;
 use crate::supervise::{describe, Member};
-
-/// One restart, as the report lists it.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct RestartRecord {
-    pub process: String,
-    /// Seconds into the run when it was found ended.
-    pub at_s: f64,
-    /// How it ended.
-    pub ended: String,
-    /// The new PID.
-    pub pid: u32,
-    /// Seconds from its end until its stream carried a sample of the new process (to within
-    /// the recorder's 10 ms poll); none if it never did.
-    pub down_s: Option<f64>,
-}
 
 /// What to do about a process that ended during the run.
 pub enum Decision {

@@ -6,14 +6,14 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use clap::Args;
 use servo_bridge::board::Board;
 use servo_bridge::emulator::BoardKind;
 use shared::config::{self, Mode};
 use shared::process::ProcessKind;
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
@@ -101,10 +101,8 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(&hand.name));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating the output directory {}", out.display()))
-        .map_err(runtime)?;
+        .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
+    crate::base::run_dir::create(&out)?;
     for f in &hand.fingers {
         println!("{}", crate::sim_cmd::describe_config(f));
     }

@@ -13,22 +13,10 @@ use ::csv::StringRecord;
 use anyhow::{Context, Result};
 
 use crate::inprocess::Row;
-use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
+use crate::rows::{CmdRow, Record, RefRow, StateRow};
 use crate::stream_csv as csv;
 use crate::summary::SummaryAcc;
 use shared::sdre::Diagnostics;
-
-/// One sample on its way to disk.
-// By value, not boxed: records travel through a preallocated ring and must not allocate; the
-// servo frame is the largest (24 channels of pulses and excesses).
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy)]
-pub enum Record {
-    Ref(RefRow),
-    State(StateRow),
-    Cmd(CmdRow),
-    Servo(ServoRow),
-}
 
 /// How often the files are flushed to the kernel.
 pub const FLUSH_EVERY: Duration = Duration::from_secs(1);

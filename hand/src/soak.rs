@@ -9,7 +9,7 @@ use clap::Args;
 use serde::Serialize;
 use shared::config::{self, Mode, Wake};
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 use crate::memory::ProcessMemory;
 use crate::sim_cmd::SimArgs;
 
@@ -139,14 +139,12 @@ pub fn soak(args: SoakArgs) -> Result<(), Failure> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(&hand.name));
+        .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
     for f in &hand.fingers {
         println!("{}", crate::sim_cmd::describe_config(f));
     }
     let lock = crate::set_run::own_prefix(cfg)?;
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating the output directory {}", out.display()))
-        .map_err(runtime)?;
+    crate::base::run_dir::create(&out)?;
     // The soak's figures also when the run ended badly (summary.json is written either way).
     let run = crate::set_run::processes(&hand, &out, &lock);
     let summaries = summaries(&hand, &out);

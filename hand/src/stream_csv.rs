@@ -8,8 +8,8 @@ use csv::StringRecord;
 use shared::model::MAX_JOINTS;
 
 use crate::columns::{self, Cols, Name};
-use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
-use crate::run_files::Record;
+use crate::rows::Record;
+use crate::rows::{CmdRow, RefRow, ServoRow, StateRow};
 use shared::ipc::Stream;
 
 /// Append every value as a field (shortest round-trip decimal floats).

@@ -345,3 +345,35 @@ fn a_remote_monitor_shows_a_hand_through_its_gateway() {
     let (ok, log) = stop(gw, &lines);
     assert!(ok, "{log}");
 }
+
+#[test]
+fn a_sigterm_ends_the_monitor_with_its_terminal_restored() {
+    let prefix = format!("mst-{}", std::process::id());
+    let (mut monitor, master, screen, reader) = start_monitor(&prefix, "thumb");
+    assert!(
+        wait_for(
+            &screen,
+            "waiting for the process set",
+            Duration::from_secs(10)
+        ),
+        "monitor did not start"
+    );
+    // SAFETY: kill(2) on the child this test started.
+    unsafe { libc::kill(monitor.id() as i32, libc::SIGTERM) };
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = monitor.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "monitor did not end on SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(master);
+    let _ = reader.join();
+    let out = screen.lock().unwrap().clone();
+    assert!(out.contains("\x1b[?1049l"), "SIGTERM left the terminal raw");
+    assert!(status.code().is_some(), "killed by the signal: {status}");
+}

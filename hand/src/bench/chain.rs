@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
 use clap::Args;
 use serde::Serialize;
 use shared::config::{self, Fingers, Hand, Mode, Schedule, Wake};
@@ -11,8 +11,8 @@ use shared::process::ProcessKind;
 
 use super::beside::{self, GatewayMode};
 use super::machine::{self, Machine};
-use crate::failure::Failure;
-use crate::sim_cmd::{self, Report};
+use crate::base::failure::Failure;
+use crate::report::Report;
 
 #[derive(Debug, Args, Serialize)]
 pub struct LoopArgs {
@@ -172,7 +172,7 @@ fn trial(
     rate: f64,
     set: Setting,
 ) -> Result<Trial, Failure> {
-    let hand = configure(base, args, rate, set).map_err(crate::failure::usage)?;
+    let hand = configure(base, args, rate, set).map_err(crate::base::failure::usage)?;
     let cfg = hand.fingers[0].clone();
     let plant = if args.emulated_board {
         ProcessKind::ServoBridge
@@ -188,10 +188,10 @@ fn trial(
     );
     let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
     let gateway = beside::start(set.gateway, &args.prefix, args.gateway_rate)
-        .map_err(crate::failure::runtime)?;
+        .map_err(crate::base::failure::runtime)?;
     let report = run_set(&hand, &cfg, args, &out, lock, plant);
     let gateway_done = match gateway {
-        Some(g) => Some(g.stop().map_err(crate::failure::runtime)?),
+        Some(g) => Some(g.stop().map_err(crate::base::failure::runtime)?),
         None => None,
     };
     if let Some(done) = &gateway_done {
@@ -203,10 +203,9 @@ fn trial(
     let lost: u64 = streams().map(|s| s.lost + s.lost_by_consumer).sum();
     let missing: usize = report.iter().map(|r| r.missing_periods).sum();
     let mut fingers = report;
-    let report = fingers
-        .first()
-        .cloned()
-        .ok_or_else(|| crate::failure::runtime(anyhow::anyhow!("the run reported no finger")))?;
+    let report = fingers.first().cloned().ok_or_else(|| {
+        crate::base::failure::runtime(anyhow::anyhow!("the run reported no finger"))
+    })?;
     if fingers.len() == 1 {
         fingers.clear();
     }
@@ -237,9 +236,7 @@ fn run_set(
     if !args.emulated_board {
         return crate::set_run::processes(hand, out, lock);
     }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("creating {}", out.display()))
-        .map_err(crate::failure::runtime)?;
+    crate::base::run_dir::create(out)?;
     let board = crate::emulated::start(cfg, out, &Default::default())?;
     let port = board.link.display().to_string();
     let r = crate::set_run::processes_with(hand, out, plant, Some(port), lock);
@@ -281,13 +278,14 @@ fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
 }
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
+    crate::base::signal::polled()?;
     let meta = crate::meta::BenchMeta::bench("loop", args);
     let base = match &args.config {
-        Some(p) => config::load_hand(p).map_err(crate::failure::usage)?,
+        Some(p) => config::load_hand(p).map_err(crate::base::failure::usage)?,
         None => Hand::from(config::builtin_default()),
     };
     if args.emulated_board && base.fingers.len() > 1 {
-        return Err(crate::failure::usage(anyhow!(
+        return Err(crate::base::failure::usage(anyhow!(
             "--emulated-board runs the servo bridge, which drives one finger so far; the hand has {} (drop --emulated-board to run it on plant-sim)",
             base.fingers.len()
         )));
@@ -297,19 +295,19 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
         "--prefix",
         &args.prefix,
     )
-    .map_err(crate::failure::usage)?;
-    let lock = crate::prefix_lock::take(&args.prefix).map_err(crate::failure::usage)?;
+    .map_err(crate::base::failure::usage)?;
+    let lock = crate::prefix_lock::take(&args.prefix).map_err(crate::base::failure::usage)?;
     let dir = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir("bench-loop"));
+        .unwrap_or_else(|| crate::base::run_dir::run_dir("bench-loop"));
     let machine = machine::describe();
     println!("{}", machine.line());
     let settings = settings(&base, args);
     let mut trials = Vec::new();
     let mut max_rates = Vec::new();
     for set in settings {
-        if sim_cmd::interrupted() {
+        if crate::base::signal::interrupted() {
             break;
         }
         let found = search(&base, args, &lock, &dir, set, &mut trials)?;
@@ -413,7 +411,7 @@ fn search(
         let mut lo: Option<f64> = None;
         let mut hi: Option<f64> = None;
         let mut rate = args.rate;
-        while hi.is_none() && rate <= 100_000.0 && !sim_cmd::interrupted() {
+        while hi.is_none() && rate <= 100_000.0 && !crate::base::signal::interrupted() {
             let t = trial(base, args, lock, dir, rate, set)?;
             if t.passed {
                 lo = Some(rate);
@@ -425,7 +423,7 @@ fn search(
         }
         if let (Some(mut l), Some(mut h)) = (lo, hi) {
             for _ in 0..3 {
-                if sim_cmd::interrupted() {
+                if crate::base::signal::interrupted() {
                     break;
                 }
                 let mid = ((l + h) / 2.0 / 100.0).round() * 100.0;

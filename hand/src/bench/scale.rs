@@ -5,14 +5,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use clap::Args;
 use serde::Serialize;
 use shared::config::{self, Hand, Schedule};
 
 use super::machine::{self, Machine};
 use super::step::{profile, Profile};
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 
 #[derive(Debug, Args, Serialize)]
 pub struct ScaleArgs {
@@ -186,7 +186,7 @@ fn rates(
 ) -> Result<Vec<RateTrial>, Failure> {
     let mut out = Vec::new();
     for &rate in &args.rates {
-        if crate::sim_cmd::interrupted() {
+        if crate::base::signal::interrupted() {
             break;
         }
         let mut settings = format!(
@@ -258,16 +258,15 @@ fn check(args: &ScaleArgs) -> Result<(), Failure> {
 }
 
 pub fn run(args: &ScaleArgs) -> Result<ScaleReport, Failure> {
+    crate::base::signal::polled()?;
     check(args)?;
     let meta = crate::meta::BenchMeta::bench("scale", args);
     let lock = crate::prefix_lock::take(&args.prefix).map_err(usage)?;
     let dir = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir("bench-scale"));
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("creating {}", dir.display()))
-        .map_err(runtime)?;
+        .unwrap_or_else(|| crate::base::run_dir::run_dir("bench-scale"));
+    crate::base::run_dir::create(&dir)?;
     let machine = machine::describe();
     println!("{}", machine.line());
     println!("step against joints ({} periods × 3):", args.periods);

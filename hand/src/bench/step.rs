@@ -169,21 +169,21 @@ pub fn profile(cfg: &Config, schedule: Schedule, periods: usize, repeat: usize) 
     })
 }
 
-fn configs(args: &StepArgs) -> Result<Vec<Config>, crate::failure::Failure> {
+fn configs(args: &StepArgs) -> Result<Vec<Config>, crate::base::failure::Failure> {
     if args.config.is_empty() {
         let index = config::parse(INDEX, "built-in index".as_ref(), "index-sine-preview")
-            .map_err(crate::failure::usage)?;
+            .map_err(crate::base::failure::usage)?;
         return Ok(vec![config::builtin_default(), index]);
     }
     args.config
         .iter()
-        .map(|p| config::load(p).map_err(crate::failure::usage))
+        .map(|p| config::load(p).map_err(crate::base::failure::usage))
         .collect()
 }
 
-pub fn run(args: &StepArgs) -> Result<StepReport, crate::failure::Failure> {
+pub fn run(args: &StepArgs) -> Result<StepReport, crate::base::failure::Failure> {
     if args.periods == 0 {
-        return Err(crate::failure::usage(anyhow!(
+        return Err(crate::base::failure::usage(anyhow!(
             "--periods must be at least 1"
         )));
     }
@@ -194,7 +194,7 @@ pub fn run(args: &StepArgs) -> Result<StepReport, crate::failure::Failure> {
     for cfg in configs(args)? {
         for schedule in [Schedule::Measured, Schedule::Predicted] {
             let p = profile(&cfg, schedule, args.periods, args.repeat)
-                .map_err(crate::failure::runtime)?;
+                .map_err(crate::base::failure::runtime)?;
             print_profile(&p, args);
             profiles.push(p);
         }

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, Context};
 use clap::Args;
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 use tap::{Counts, Item, Taps};
 
 #[derive(Debug, Args)]
@@ -84,7 +84,7 @@ pub fn gateway(args: GatewayArgs) -> Result<(), Failure> {
     if let Some(w) = warning {
         tracing::warn!("{w}");
     }
-    crate::sim_cmd::install_handler()?;
+    crate::base::signal::polled()?;
     let zenoh =
         zenoh_out::ZenohOut::open(config, &args.prefix, args.rate, args.json).map_err(runtime)?;
     let ros = match args.ros2 {
@@ -112,7 +112,7 @@ pub fn gateway(args: GatewayArgs) -> Result<(), Failure> {
     };
     let mut last_counts = Instant::now();
     let drained = loop {
-        if crate::sim_cmd::interrupted() || publisher.is_finished() {
+        if crate::base::signal::interrupted() || publisher.is_finished() {
             break Ok(());
         }
         if let Err(e) = taps.poll(&mut |item| tx.push(item).is_ok()) {

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use shared::model::MAX_JOINTS;
 
 use super::wire::Row;
-use crate::recorder::{CmdRow, RefRow, StateRow};
+use crate::rows::{CmdRow, RefRow, StateRow};
 
 /// `std_msgs/Header`.
 #[derive(Debug, Clone, Serialize, Deserialize)]

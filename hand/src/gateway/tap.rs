@@ -10,8 +10,9 @@ use anyhow::Result;
 use shared::ipc::{self, Bus, Svc, RECORD_BUFFER};
 
 use super::decimate::Decimator;
-use super::wire::{stream_of, Row};
-use crate::recorder::{stream_index, Inlets};
+use super::wire::Row;
+use crate::recorder::Inlets;
+use crate::rows::stream_index;
 
 /// Bits of the processes a finger's streams show alive.
 pub mod alive {
@@ -120,17 +121,11 @@ impl Taps {
             return;
         }
         self.last_listed = Some(Instant::now());
-        for name in crate::monitor::fingers_of(&self.prefix) {
+        for name in crate::base::fingers::fingers_of(&self.prefix) {
             if self.slots.iter().flatten().any(|(n, _)| *n == name) {
                 continue;
             }
-            let bus = Bus {
-                prefix: self.prefix.clone(),
-                finger: name.clone(),
-                lossless: false,
-                max_subscribers: ipc::DEFAULT_MAX_SUBSCRIBERS,
-                shape: None,
-            };
+            let bus = Bus::passive(&self.prefix, &name);
             let Ok(inlets) = Inlets::attach(&self.node, &bus, RECORD_BUFFER) else {
                 continue; // not all of its services are there yet
             };
@@ -243,7 +238,7 @@ impl Tap {
         c: &mut Counts,
         out: &mut impl FnMut(Item) -> bool,
     ) {
-        if !self.decimators[stream_index(stream_of(&row))].keep(time_of(&row)) {
+        if !self.decimators[stream_index(row.stream())].keep(time_of(&row)) {
             return;
         }
         c.kept += 1;

@@ -23,7 +23,7 @@ use shared::model::MAX_JOINTS;
 use shared::msg::MAX_CHANNELS;
 
 use crate::columns::{self, Cols, Name};
-pub use crate::run_files::Record as Row;
+pub use crate::rows::Record as Row;
 
 pub const MAGIC: [u8; 4] = *b"hand";
 pub const VERSION: u16 = 1;
@@ -69,16 +69,6 @@ fn stream_code(s: Stream) -> u8 {
     }
 }
 
-/// The stream a row belongs to.
-pub fn stream_of(row: &Row) -> Stream {
-    match row {
-        Row::Ref(_) => Stream::Reference,
-        Row::State(_) => Stream::State,
-        Row::Cmd(_) => Stream::Command,
-        Row::Servo(_) => Stream::Servo,
-    }
-}
-
 /// The header's count: joints, or a frame's channels.
 fn count_of(row: &Row, joints: usize) -> usize {
     match row {
@@ -118,7 +108,7 @@ pub fn encode(row: &Row, joints: usize, rate_hz: u32, sent_before: u64, out: &mu
     out.clear();
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
-    out.push(stream_code(stream_of(row)));
+    out.push(stream_code(row.stream()));
     out.push(count as u8);
     out.extend_from_slice(&rate_hz.to_le_bytes());
     out.extend_from_slice(&0u32.to_le_bytes());
@@ -156,7 +146,7 @@ impl Cols for Json {
 /// The JSON message of `row`: its columns, with the header's fields beside them.
 pub fn encode_json(row: &Row, joints: usize, rate_hz: u32, sent_before: u64) -> Vec<u8> {
     let mut j = Json(Map::new());
-    j.0.insert("stream".into(), Value::from(stream_of(row).name()));
+    j.0.insert("stream".into(), Value::from(row.stream().name()));
     j.0.insert("rate_hz".into(), Value::from(rate_hz));
     j.0.insert("sent_before".into(), Value::from(sent_before));
     let mut r = *row;
@@ -288,7 +278,7 @@ fn set_joints(row: &mut Row, n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::recorder::{CmdRow, RefRow, ServoRow, StateRow};
+    use crate::rows::{CmdRow, RefRow, ServoRow, StateRow};
     use crate::stream_csv;
     use shared::msg::{CommandFlags, OutputState, Source, Stamp};
 
@@ -423,7 +413,7 @@ mod tests {
         for row in rows() {
             encode(&row, 3, 0, 0, &mut out);
             let (head, back) = decode(&out).unwrap();
-            assert_eq!(head.stream, stream_of(&row));
+            assert_eq!(head.stream, row.stream());
             assert_eq!(csv_of(&back, 3), csv_of(&row, 3));
         }
         let Row::Cmd(c) = decode(&{
@@ -460,7 +450,7 @@ mod tests {
             }
             assert_eq!(v["rate_hz"], 100);
             assert_eq!(v["sent_before"], 7);
-            assert_eq!(v["stream"], stream_of(&row).name());
+            assert_eq!(v["stream"], row.stream().name());
         }
     }
 

@@ -15,7 +15,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
 use super::tap::alive;
-use super::wire::{self, stream_of, Row};
+use super::wire::{self, Row};
 use crate::recorder::stream_index;
 use shared::ipc::Stream;
 
@@ -186,9 +186,9 @@ impl ZenohOut {
         let Some(Some(f)) = self.fingers.get_mut(slot) else {
             return Ok(());
         };
-        let i = stream_index(stream_of(row));
+        let i = stream_index(row.stream());
         if f.publishers[i].is_none() {
-            let key = stream_key(&self.prefix, &f.name, stream_of(row));
+            let key = stream_key(&self.prefix, &f.name, row.stream());
             let encoding = match self.json {
                 true => Encoding::APPLICATION_JSON,
                 false => Encoding::APPLICATION_OCTET_STREAM,

@@ -12,7 +12,7 @@ use shared::model::Link;
 
 use super::fit::{self, Samples};
 use super::regressor::{self, PER_LINK, UNITS};
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
 
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {

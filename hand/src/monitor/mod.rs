@@ -99,30 +99,7 @@ fn key() -> Result<Key> {
     Ok(Key::Nothing)
 }
 
-/// The fingers of the set on `prefix`, from its services `<prefix>/<finger>/state`: the
-/// five-finger hand's in anatomical order, then any others by name.
-pub fn fingers_of(prefix: &str) -> Vec<String> {
-    let head = format!("{prefix}/");
-    let mut out: Vec<String> = shared::ipc::services_under(prefix)
-        .unwrap_or_default()
-        .iter()
-        .filter_map(|s| s.strip_prefix(&head)?.strip_suffix("/state"))
-        .map(str::to_string)
-        .collect();
-    rank_fingers(&mut out);
-    out
-}
-
-/// Sort finger names: the five-finger hand's in anatomical order, then any others by name;
-/// each once.
-pub fn rank_fingers(fingers: &mut Vec<String>) {
-    let rank = |f: &String| {
-        let at = shared::model::HAND_PRESET.iter().position(|p| p == f);
-        (at.unwrap_or(usize::MAX), f.clone())
-    };
-    fingers.sort_by_key(rank);
-    fingers.dedup();
-}
+use crate::base::fingers::fingers_of;
 
 /// The finger after (or before) `now` among `fingers`.
 fn step(fingers: &[String], now: &str, key: Key) -> Option<String> {
@@ -250,17 +227,13 @@ impl Source for Local {
 }
 
 pub fn run(args: &MonitorArgs) -> Result<()> {
+    // SIGTERM or Ctrl-C end the panel through its terminal guard, never leaving it raw.
+    crate::base::signal::polled().map_err(|f| anyhow::anyhow!("{f}"))?;
     if let Some(endpoint) = &args.zenoh {
         let mut source = remote::Zenoh::open(endpoint, &args.prefix, &args.finger)?;
         return panel(&mut source, &args.finger, remote::PERIOD_HINT);
     }
-    let bus = Bus {
-        prefix: args.prefix.clone(),
-        finger: args.finger.clone(),
-        lossless: false,
-        max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
-        shape: None,
-    };
+    let bus = Bus::passive(&args.prefix, &args.finger);
     let (node, _) = ipc::named_node(&format!("{}/hand-monitor", bus.prefix))?;
     let mut source = Local {
         node,
@@ -314,7 +287,7 @@ fn panel(source: &mut impl Source, finger: &str, period: f64) -> Result<()> {
                 }
             }
         }
-        if crate::sim_cmd::interrupted() {
+        if crate::base::signal::interrupted() {
             break;
         }
     }

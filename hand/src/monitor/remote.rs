@@ -10,8 +10,8 @@ use super::draw::Liveness;
 use super::state::MonitorState;
 use super::Source;
 use crate::gateway::wire::Row;
-use crate::recorder::RefRow;
 use crate::remote::RemoteSet;
+use crate::rows::RefRow;
 
 /// The charts' period hint for decimated samples: keep every one that comes.
 pub const PERIOD_HINT: f64 = super::state::WINDOW_S / 2000.0;

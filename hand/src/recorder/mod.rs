@@ -5,7 +5,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use crate::latency::Stage;
-use crate::run_files::{Record, StreamFiles, Written};
+use crate::rows::{CmdRow, Record, RefRow, ServoRow, StateRow};
+use crate::run_files::{StreamFiles, Written};
 use anyhow::Result;
 use shared::clock::monotonic_ns;
 use shared::config::Wake;
@@ -72,15 +73,7 @@ pub struct Remote {
     pub servo: bool,
 }
 
-/// A stream's index in [`Remote`]'s arrays.
-pub fn stream_index(s: Stream) -> usize {
-    match s {
-        Stream::Reference => 0,
-        Stream::State => 1,
-        Stream::Command => 2,
-        Stream::Servo => 3,
-    }
-}
+pub use crate::rows::stream_index;
 
 /// The producer end of the ring to the writer, with the samples it had to drop.
 struct Ring {
@@ -238,7 +231,7 @@ impl Recorder {
     /// Take a row that came over the network: count it (and the gateway's messages that never
     /// came, from the gap in `sent_before`), then record it as one from shared memory.
     pub fn take_remote(&mut self, row: Record, sent_before: u64, next: &mut [u64; 4]) {
-        let stream = crate::gateway::wire::stream_of(&row);
+        let stream = row.stream();
         let i = stream_index(stream);
         if let Some(r) = self.remote.as_mut() {
             r.received[i] += 1;

@@ -1,45 +1,8 @@
-//! The recorder's rows (a sample as recorded), its per-stream counts and its latency stages.
+//! The recorder's per-stream counts and its latency stages.
 
 use crate::latency::Stage;
 use serde::Serialize;
-use shared::model::MAX_JOINTS;
-use shared::msg::{CommandSample, ServoSample, Stamp, StateSample};
-
-/// A reference sample as recorded (the preview window is the configured reference sampled
-/// ahead and is not written out).
-#[derive(Debug, Clone, Copy)]
-pub struct RefRow {
-    pub stamp: Stamp,
-    pub received_ns: u64,
-    pub k: u64,
-    pub t: f64,
-    pub scheduled_ns: u64,
-    pub deadline_misses: u64,
-    pub z: [f64; MAX_JOINTS],
-    pub zd: [f64; MAX_JOINTS],
-    pub zdd: [f64; MAX_JOINTS],
-}
-
-#[derive(Debug, Clone, Copy)]
-pub struct StateRow {
-    pub stamp: Stamp,
-    pub received_ns: u64,
-    pub s: StateSample,
-}
-
-#[derive(Debug, Clone, Copy)]
-pub struct ServoRow {
-    pub stamp: Stamp,
-    pub received_ns: u64,
-    pub s: ServoSample,
-}
-
-#[derive(Debug, Clone, Copy)]
-pub struct CmdRow {
-    pub stamp: Stamp,
-    pub received_ns: u64,
-    pub c: CommandSample,
-}
+use shared::msg::ServoSample;
 
 /// Per-stream counts for the summary.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -195,7 +158,7 @@ mod tests {
             frame(&mut c, &mut t, OutputState::SAFE, true);
         }
         let cfg = shared::config::builtin_default();
-        let o = crate::sim_cmd::OutputTimes::of(&c, &cfg);
+        let o = crate::report::OutputTimes::of(&c, &cfg);
         // Span: 280 frame periods; tracked and written: 115 frames.
         assert!((o.silent_s - 3.0).abs() < 1e-9, "{o:?}");
         assert!((o.untracked_s - 165.0 * 0.02).abs() < 1e-9, "{o:?}");

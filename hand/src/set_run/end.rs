@@ -5,9 +5,9 @@ use std::process::ExitStatus;
 use anyhow::anyhow;
 use shared::process::ProcessKind;
 
+use crate::base::failure::{runtime, usage, Failure};
 use crate::bridge_watch;
-use crate::failure::{runtime, usage, Failure};
-use crate::sim_cmd::Report;
+use crate::report::Report;
 use crate::supervise::{describe, Member, ProcessSet};
 
 /// How a process run ended.
@@ -39,7 +39,7 @@ pub fn conclude(
                 .iter()
                 .map(|(n, s)| format!("{n} {}", describe(s)))
                 .collect();
-            Err(crate::failure::Failure::Interrupted(anyhow!(
+            Err(crate::base::failure::Failure::Interrupted(anyhow!(
                 "interrupted; stopped the process set ({})",
                 st.join(", ")
             )))

@@ -7,17 +7,17 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context};
-use shared::config::{Config, ConfigFile, Hand};
+use shared::config::{Config, Hand};
 use shared::ipc::Bus;
 use shared::process::{ProcArgs, ProcessKind};
 
+use crate::base::failure::{runtime, usage, Failure};
 use crate::bridge_watch;
-use crate::failure::{runtime, usage, Failure};
 use crate::memory::MemoryWatch;
 use crate::prefix_lock::PrefixLock;
 use crate::recorder::Recorder;
+use crate::report::{label, write_summary, Report};
 use crate::restart::Restarts;
-use crate::sim_cmd::{install_handler, label, write_summary, Report};
 use crate::supervise::{Member, ProcessSet};
 
 mod end;
@@ -104,7 +104,7 @@ pub fn processes_with(
         .fingers
         .first()
         .ok_or_else(|| usage(anyhow!("the hand has no finger")))?;
-    let cfg_path = write_config(&hand.source, out)?;
+    let cfg_path = crate::base::run_dir::write_config(&hand.source, out)?;
     let metas = hand
         .fingers
         .iter()
@@ -114,7 +114,7 @@ pub fn processes_with(
     let servo = plant == ProcessKind::ServoBridge;
     shared::ipc::set_node_timeout(Duration::from_secs_f64(cfg.peer_timeout));
     let mut recorders = open_recorders(hand, out, servo)?;
-    install_handler()?;
+    crate::base::signal::polled()?;
     let mut common = ProcArgs::new(cfg_path);
     common.prefix = Some(cfg.prefix.clone());
     common.mode = Some(cfg.mode);
@@ -214,9 +214,7 @@ fn open_recorders(hand: &Hand, out: &Path, servo: bool) -> Result<Vec<Recorder>,
     let mut recorders = Vec::with_capacity(hand.fingers.len());
     for f in &hand.fingers {
         let dir = finger_dir(hand, f, out);
-        std::fs::create_dir_all(&dir)
-            .with_context(|| format!("creating {}", dir.display()))
-            .map_err(runtime)?;
+        crate::base::run_dir::create(&dir)?;
         recorders
             .push(Recorder::open(&bus_of(f), &dir, f.joints(), servo, f.wake).map_err(runtime)?);
     }
@@ -240,19 +238,6 @@ fn poll_all(recorders: &mut [Recorder], timeout: Duration) -> anyhow::Result<()>
     result
 }
 
-/// Write the configuration as used next to the run.
-fn write_config(source: &ConfigFile, out: &Path) -> Result<std::path::PathBuf, Failure> {
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("creating the output directory {}", out.display()))
-        .map_err(runtime)?;
-    let cfg_path = out.join("config.toml");
-    let text = toml::to_string_pretty(source).map_err(runtime)?;
-    std::fs::write(&cfg_path, text)
-        .with_context(|| format!("writing {}", cfg_path.display()))
-        .map_err(runtime)?;
-    Ok(cfg_path)
-}
-
 /// The report of what was recorded, with the run directory completed.
 /// What the report holds besides what the recorder saw.
 struct Extra {
@@ -260,7 +245,7 @@ struct Extra {
     wall: f64,
     servo: bool,
     memory: Vec<crate::memory::ProcessMemory>,
-    restarts: Vec<crate::restart::RestartRecord>,
+    restarts: Vec<crate::report::RestartRecord>,
 }
 
 /// Every finger's report, its files completed (and, for a hand of several, the hand's
@@ -294,7 +279,7 @@ fn record(
         );
         report.servo_outputs = extra
             .servo
-            .then(|| crate::sim_cmd::OutputTimes::of(&recorder.outputs, cfg));
+            .then(|| crate::report::OutputTimes::of(&recorder.outputs, cfg));
         report.memory = extra.memory.clone();
         report.restarts = extra.restarts.clone();
         write_summary(&dir, &report)?;

@@ -9,12 +9,12 @@ use shared::process::{ProcessKind, Resume};
 
 use super::end::End;
 use super::poll_all;
+use crate::base::failure::{runtime, Failure};
+use crate::base::signal::interrupted;
 use crate::bridge_watch;
-use crate::failure::{runtime, Failure};
 use crate::memory::MemoryWatch;
 use crate::recorder::Recorder;
 use crate::restart::{Decision, Restarts};
-use crate::sim_cmd::interrupted;
 use crate::supervise::{describe, Member, ProcessSet};
 
 /// When the memory of a set is first taken: once it is warm (5 % of the run, 0.5 to 10 s).

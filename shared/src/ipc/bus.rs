@@ -46,6 +46,19 @@ pub struct Shape {
 }
 
 impl Bus {
+    /// The bus of a tool attaching to a running set it did not start (`hand record`, the
+    /// monitor, the gateway): newest wins, room for the default number of subscribers, and no
+    /// shape required of the services.
+    pub fn passive(prefix: &str, finger: &str) -> Bus {
+        Bus {
+            prefix: prefix.to_string(),
+            finger: finger.to_string(),
+            lossless: false,
+            max_subscribers: super::DEFAULT_MAX_SUBSCRIBERS,
+            shape: None,
+        }
+    }
+
     /// The bus of a finger's configuration (its prefix, mode, subscribers and shape).
     pub fn of(cfg: &crate::config::Config) -> Bus {
         Bus {

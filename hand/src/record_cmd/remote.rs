@@ -10,12 +10,12 @@ use std::time::{Duration, Instant};
 use anyhow::anyhow;
 use shared::ipc::Bus;
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
+use crate::base::signal::interrupted;
 use crate::record_cmd::RecordArgs;
 use crate::recorder::Recorder;
 use crate::remote::{Remote, RemoteSet};
-use crate::sim_cmd::{install_handler, interrupted, RemoteInfo, Report};
-use crate::summary::RunLabel;
+use crate::report::RemoteInfo;
 
 /// The first samples of the finger until one tells its joints (waiting up to `wait`).
 fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<Remote>), Failure> {
@@ -23,7 +23,7 @@ fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<Remot
     let mut pending = Vec::new();
     loop {
         if let Some(s) = set.next(Duration::from_millis(20)) {
-            let stream = crate::gateway::wire::stream_of(&s.row);
+            let stream = s.row.stream();
             let joints = (stream != shared::ipc::Stream::Servo).then_some(s.head.count);
             pending.push(s);
             if let Some(n) = joints {
@@ -53,7 +53,7 @@ fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<Remot
 pub fn record(args: RecordArgs) -> Result<(), Failure> {
     let endpoint = args.zenoh.clone().unwrap_or_default();
     let config = crate::remote::client_config(&endpoint).map_err(usage)?;
-    install_handler()?;
+    crate::base::signal::polled()?;
     let what = format!("hand/{}/{}", args.prefix, args.finger);
     let mut set =
         RemoteSet::open(config, &endpoint, &args.prefix, Some(&args.finger)).map_err(runtime)?;
@@ -61,13 +61,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     let rate = pending.first().map_or(0, |s| s.head.rate_hz);
     let name = format!("record-{}", args.prefix);
     let out = crate::record_cmd::out_dir(&args, &name)?;
-    let bus = Bus {
-        prefix: args.prefix.clone(),
-        finger: args.finger.clone(),
-        lossless: false,
-        max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
-        shape: None,
-    };
+    let bus = Bus::passive(&args.prefix, &args.finger);
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
     let mut recorder = Recorder::remote(&bus, &out, joints).map_err(runtime)?;
@@ -84,15 +78,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
         out.display()
     );
     let stopped = watch(&mut set, &mut recorder, &args.finger, &mut next)?;
-    let recorded = recorder.finish().map_err(runtime)?;
-    let label = RunLabel {
-        name: &name,
-        finger: &args.finger,
-        reference: "recorded",
-        variant: "recorded",
-    };
-    let wall = started.elapsed().as_secs_f64();
-    let mut report = Report::recorded(meta, &label, "recorded", wall, &recorder, &recorded);
+    let mut report = super::report_of(meta, (&name, &args.finger), started, &mut recorder)?;
     report.remote = Some(RemoteInfo {
         zenoh: endpoint,
         decimation_hz: rate,

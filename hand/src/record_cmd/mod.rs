@@ -3,17 +3,20 @@
 //! when the set stops or on Ctrl-C. It only subscribes: it neither creates a service nor
 //! imposes settings, and the set never waits for it.
 
+pub mod remote;
+
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use clap::Args;
 use shared::ipc::{Bus, Inlet, Stream};
 use shared::msg::StateSample;
 
-use crate::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, usage, Failure};
+use crate::base::signal::interrupted;
 use crate::recorder::Recorder;
-use crate::sim_cmd::{install_handler, interrupted, write_summary, Report};
+use crate::report::{write_summary, Report};
 use crate::summary::RunLabel;
 
 #[derive(Debug, Args)]
@@ -70,10 +73,8 @@ pub fn out_dir(args: &RecordArgs, name: &str) -> Result<PathBuf, Failure> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::timestamp::run_dir(name));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating the output directory {}", out.display()))
-        .map_err(runtime)?;
+        .unwrap_or_else(|| crate::base::run_dir::run_dir(name));
+    crate::base::run_dir::create(&out)?;
     Ok(out)
 }
 
@@ -94,16 +95,10 @@ pub fn check(args: &RecordArgs) -> Result<(), Failure> {
 pub fn record(args: RecordArgs) -> Result<(), Failure> {
     check(&args)?;
     if args.zenoh.is_some() {
-        return crate::record_remote::record(args);
+        return remote::record(args);
     }
-    let bus = Bus {
-        prefix: args.prefix.clone(),
-        finger: args.finger.clone(),
-        lossless: false,
-        max_subscribers: shared::ipc::DEFAULT_MAX_SUBSCRIBERS,
-        shape: None,
-    };
-    install_handler()?;
+    let bus = Bus::passive(&args.prefix, &args.finger);
+    crate::base::signal::polled()?;
     let joints = first_state(&bus, args.wait)?;
     let name = format!("record-{}", args.prefix);
     let out = crate::record_cmd::out_dir(&args, &name)?;
@@ -117,16 +112,28 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
         out.display()
     );
     let stopped = watch(&mut recorder)?;
+    let report = report_of(meta, (&name, &args.finger), started, &mut recorder)?;
+    conclude(&out, &report, stopped)
+}
+
+/// The report of a recording named `name` of `finger`, its recorder stopped.
+fn report_of(
+    meta: crate::meta::Meta,
+    (name, finger): (&str, &str),
+    started: Instant,
+    recorder: &mut Recorder,
+) -> Result<Report, Failure> {
     let recorded = recorder.finish().map_err(runtime)?;
     let label = RunLabel {
-        name: &name,
-        finger: &args.finger,
+        name,
+        finger,
         reference: "recorded",
         variant: "recorded",
     };
     let wall = started.elapsed().as_secs_f64();
-    let report = Report::recorded(meta, &label, "recorded", wall, &recorder, &recorded);
-    conclude(&out, &report, stopped)
+    Ok(Report::recorded(
+        meta, &label, "recorded", wall, recorder, &recorded,
+    ))
 }
 
 /// Write the summary, print it, draw the figures; exit 130 when Ctrl-C ended the recording.

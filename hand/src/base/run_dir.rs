@@ -1,4 +1,11 @@
-//! UTC time stamps for run directory names (no time-zone database needed).
+//! Run directories: their names (UTC time stamps, no time-zone database needed), their
+//! creation, and the configuration and JSON written into them.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+use super::failure::{runtime, Failure};
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -57,6 +64,32 @@ pub fn run_dir(name: &str) -> std::path::PathBuf {
         .map(|i| std::path::PathBuf::from(format!("{}-{i}", base.display())))
         .find(|p| !p.exists())
         .unwrap_or(base)
+}
+
+/// Create the run directory `out` (and its parents); a failure names it.
+pub fn create(out: &Path) -> Result<(), Failure> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating the output directory {}", out.display()))
+        .map_err(runtime)
+}
+
+/// Write `config.toml` (the configuration as used) into `out`, created if need be; its path.
+pub fn write_config(source: &shared::config::ConfigFile, out: &Path) -> Result<PathBuf, Failure> {
+    create(out)?;
+    let path = out.join("config.toml");
+    let text = toml::to_string_pretty(source).map_err(runtime)?;
+    std::fs::write(&path, text)
+        .with_context(|| format!("writing {}", path.display()))
+        .map_err(runtime)?;
+    Ok(path)
+}
+
+/// Write `value` as pretty JSON to `path`, ending with a newline.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), Failure> {
+    let json = serde_json::to_string_pretty(value).map_err(runtime)?;
+    std::fs::write(path, json + "\n")
+        .with_context(|| format!("writing {}", path.display()))
+        .map_err(runtime)
 }
 
 #[cfg(test)]

@@ -1,0 +1,8 @@
+//! The bottom layer of `hand`, which every command stands on: failures and their exit codes,
+//! the stop flag (Ctrl-C, SIGTERM) installed once for every command, and run directories
+//! (their names, their creation, the configuration and JSON written into them).
+
+pub mod failure;
+pub mod fingers;
+pub mod run_dir;
+pub mod signal;
