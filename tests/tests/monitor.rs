@@ -68,6 +68,18 @@ fn wait_for_all(screen: &Arc<Mutex<String>>, what: &[&str], guard: Duration) -> 
     false
 }
 
+/// Wait up to 10 s for `child` to end; its status (`why` if it does not).
+fn ended(child: &mut std::process::Child, why: &str) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "{why}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// A child killed when the test ends, passed or not.
 struct KillOnDrop(std::process::Child);
 
@@ -212,17 +224,7 @@ fn monitor_follows_a_live_run_and_quits_cleanly() {
         "monitor did not follow the restarted set"
     );
     master.write_all(b"q").unwrap();
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = monitor.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "monitor did not quit on q"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = ended(&mut monitor, "monitor did not quit on q");
     assert!(status.success(), "monitor exit: {status}");
     drop(master);
     let _ = reader.join();
@@ -360,17 +362,7 @@ fn a_sigterm_ends_the_monitor_with_its_terminal_restored() {
     );
     // SAFETY: kill(2) on the child this test started.
     unsafe { libc::kill(monitor.id() as i32, libc::SIGTERM) };
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = monitor.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "monitor did not end on SIGTERM"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = ended(&mut monitor, "monitor did not end on SIGTERM");
     drop(master);
     let _ = reader.join();
     let out = screen.lock().unwrap().clone();
