@@ -125,7 +125,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 eprintln!("hand: warning: {}: {w}", config.display());
             }
             for cfg in &hand.fingers {
-                println!("{}", crate::sim_cmd::describe_config(cfg));
+                println!("{}", crate::report::describe_config(cfg));
             }
             Ok(())
         }

@@ -14,6 +14,7 @@ pub mod identify;
 pub mod inprocess;
 pub mod install;
 pub mod latency;
+pub mod machine;
 pub mod memory;
 pub mod meta;
 pub mod monitor;

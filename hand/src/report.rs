@@ -270,3 +270,22 @@ pub struct RestartRecord {
     /// the recorder's 10 ms poll); none if it never did.
     pub down_s: Option<f64>,
 }
+
+/// One paragraph describing a configuration.
+pub fn describe_config(cfg: &Config) -> String {
+    format!(
+        "{}: {} finger ({} joints), {} reference, variant {} ({} schedule), period {} s, duration {} s ({} periods), preview {} points × {} s, {} mode",
+        cfg.name,
+        cfg.finger_name,
+        cfg.joints(),
+        cfg.reference_name,
+        cfg.variant.name(),
+        cfg.prediction.schedule.name(),
+        cfg.period,
+        cfg.duration,
+        cfg.steps(),
+        cfg.preview_points,
+        cfg.preview_spacing,
+        cfg.mode.name()
+    )
+}

@@ -104,7 +104,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
     crate::base::run_dir::create(&out)?;
     for f in &hand.fingers {
-        println!("{}", crate::sim_cmd::describe_config(f));
+        println!("{}", crate::report::describe_config(f));
     }
     let emulated = if args.emulated_board {
         Some(crate::emulated::start(&cfg, &out, &args.servo_model)?)
@@ -119,7 +119,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     if let Some(b) = &emulated {
         crate::emulated::finish(b, &cfg, &out)?;
     }
-    crate::sim_cmd::plot_fingers(&hand, &out);
+    crate::plot::plot_fingers(&hand, &out);
     result.map(|_| ())
 }
 

@@ -44,31 +44,8 @@ pub struct SimArgs {
     pub finger: Option<String>,
 }
 
-/// One paragraph describing a configuration.
-pub fn describe_config(cfg: &Config) -> String {
-    format!(
-        "{}: {} finger ({} joints), {} reference, variant {} ({} schedule), period {} s, duration {} s ({} periods), preview {} points × {} s, {} mode",
-        cfg.name,
-        cfg.finger_name,
-        cfg.joints(),
-        cfg.reference_name,
-        cfg.variant.name(),
-        cfg.prediction.schedule.name(),
-        cfg.period,
-        cfg.duration,
-        cfg.steps(),
-        cfg.preview_points,
-        cfg.preview_spacing,
-        cfg.mode.name()
-    )
-}
-
 /// The hand with the command line's overrides, recorded as used.
 pub(crate) fn resolve_hand(args: &SimArgs) -> Result<Hand, Failure> {
-    let mut hand = match &args.config {
-        Some(p) => config::load_hand(p).map_err(usage)?,
-        None => Hand::from(config::builtin_default()),
-    };
     let o = config::Overrides {
         prefix: args.prefix.clone(),
         mode: args.mode,
@@ -76,9 +53,7 @@ pub(crate) fn resolve_hand(args: &SimArgs) -> Result<Hand, Failure> {
         variant: args.variant,
         schedule: args.schedule,
     };
-    hand.apply(&o, Path::new("the command line"))
-        .map_err(usage)?;
-    Ok(hand)
+    crate::base::config::hand_of(args.config.as_deref(), &o)
 }
 
 /// The one finger's configuration with the command line's overrides (`--finger` picks one of
@@ -109,7 +84,7 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
     for cfg in &hand.fingers {
-        println!("{}", describe_config(cfg));
+        println!("{}", crate::report::describe_config(cfg));
     }
     let lock = if args.in_process {
         None
@@ -121,42 +96,8 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
         None => in_process(&hand.fingers[0], &out),
         Some(lock) => crate::set_run::processes(&hand, &out, lock).map(|_| ()),
     };
-    plot_fingers(&hand, &out);
+    crate::plot::plot_fingers(&hand, &out);
     result
-}
-
-/// Figures of whatever was recorded, also after a failed run: per finger, and the fingertip
-/// paths of a hand of several.
-pub(crate) fn plot_fingers(hand: &Hand, out: &Path) {
-    let dirs: Vec<std::path::PathBuf> = hand
-        .fingers
-        .iter()
-        .map(|cfg| crate::set_run::finger_dir(hand, cfg, out))
-        .collect();
-    let mut all = true;
-    for dir in &dirs {
-        if !dir.join("trajectory.csv").exists() {
-            all = false;
-            continue;
-        }
-        match crate::plot::plot_run(dir) {
-            Ok(paths) => {
-                for p in paths {
-                    println!("figure {}", p.display());
-                }
-            }
-            Err(e) => eprintln!(
-                "hand: warning: could not draw the figures of {}: {e:#}",
-                dir.display()
-            ),
-        }
-    }
-    if all && hand.fingers.len() > 1 {
-        match crate::plot::fingertips(out, &hand.name, &hand.fingers, &dirs) {
-            Ok(p) => println!("figure {}", p.display()),
-            Err(e) => eprintln!("hand: warning: could not draw the fingertip paths: {e:#}"),
-        }
-    }
 }
 
 /// The in-process chain, streamed to `trajectory.csv` period by period (flushed every second).

@@ -11,7 +11,6 @@ use shared::config::{self, Mode, Wake};
 
 use crate::base::failure::{runtime, usage, Failure};
 use crate::memory::ProcessMemory;
-use crate::sim_cmd::SimArgs;
 
 #[derive(Debug, Args)]
 pub struct SoakArgs {
@@ -35,7 +34,7 @@ pub struct SoakArgs {
 /// The soak's verdict figures, as `soak.json`.
 #[derive(Debug, Serialize)]
 pub struct SoakReport {
-    pub machine: crate::bench::machine::Machine,
+    pub machine: crate::machine::Machine,
     pub duration_s: f64,
     pub periods: usize,
     pub memory: Vec<ProcessMemory>,
@@ -60,7 +59,7 @@ impl SoakReport {
         let memory = serde_json::from_value(first["memory"].clone()).unwrap_or_default();
         let each = |key: &'static str| summaries.iter().filter_map(move |s| s[key].as_u64());
         SoakReport {
-            machine: crate::bench::machine::describe(),
+            machine: crate::machine::describe(),
             duration_s: duration,
             periods: each("periods").min().unwrap_or(0) as usize,
             memory,
@@ -97,18 +96,14 @@ impl SoakReport {
 
 /// The hand of the soak: the file (or built-in) in realtime mode, `duration` long.
 fn resolve(args: &SoakArgs) -> Result<config::Hand, Failure> {
-    let sim = SimArgs {
-        config: args.config.clone(),
-        in_process: false,
+    let overrides = config::Overrides {
+        prefix: args.prefix.clone(),
         mode: Some(Mode::Realtime),
         wake: args.wake,
-        prefix: args.prefix.clone(),
-        out: None,
         variant: None,
         schedule: None,
-        finger: None,
     };
-    let hand = crate::sim_cmd::resolve_hand(&sim)?;
+    let hand = crate::base::config::hand_of(args.config.as_deref(), &overrides)?;
     let mut file = hand.source.clone();
     file.run.duration = args.duration;
     file.name = Some(format!("{}-soak", hand.name));
@@ -141,7 +136,7 @@ pub fn soak(args: SoakArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
     for f in &hand.fingers {
-        println!("{}", crate::sim_cmd::describe_config(f));
+        println!("{}", crate::report::describe_config(f));
     }
     let lock = crate::set_run::own_prefix(cfg)?;
     crate::base::run_dir::create(&out)?;

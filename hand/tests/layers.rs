@@ -108,6 +108,26 @@ fn the_modules_of_hand_form_no_cycle() {
     if let Some(c) = cycle(&g) {
         panic!("a cycle of modules: {}", c.join(" → "));
     }
+    // No command imports another (`emulated`, `gateway` and `monitor` are also what other
+    // modules use: the emulated board, the wire format, the views).
+    let commands = [
+        "sim_cmd",
+        "run_cmd",
+        "record_cmd",
+        "soak",
+        "bench",
+        "compare",
+        "identify",
+        "calibrate",
+        "install",
+    ];
+    for c in commands {
+        let named: Vec<&String> = g[c]
+            .iter()
+            .filter(|d| commands.contains(&d.as_str()))
+            .collect();
+        assert!(named.is_empty(), "the command {c} imports {named:?}");
+    }
     // The bottom layer stands on nothing of hand's.
     assert!(g["base"].is_empty(), "base uses {:?}", g["base"]);
     assert!(g["rows"].is_empty(), "rows uses {:?}", g["rows"]);

@@ -2,6 +2,7 @@
 //! the stop flag (Ctrl-C, SIGTERM) installed once for every command, and run directories
 //! (their names, their creation, the configuration and JSON written into them).
 
+pub mod config;
 pub mod failure;
 pub mod fingers;
 pub mod run_dir;

@@ -92,6 +92,19 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), Fai
         .map_err(runtime)
 }
 
+/// Where a finger's files go: the run directory for a hand of one, else its subdirectory.
+pub fn finger_dir(
+    hand: &shared::config::Hand,
+    cfg: &shared::config::Config,
+    out: &Path,
+) -> PathBuf {
+    if hand.fingers.len() > 1 {
+        out.join(&cfg.finger_name)
+    } else {
+        out.to_path_buf()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,8 +10,8 @@ use shared::config::{self, Fingers, Hand, Mode, Schedule, Wake};
 use shared::process::ProcessKind;
 
 use super::beside::{self, GatewayMode};
-use super::machine::{self, Machine};
 use crate::base::failure::Failure;
+use crate::machine::{self, Machine};
 use crate::report::Report;
 
 #[derive(Debug, Args, Serialize)]

@@ -14,8 +14,8 @@ use shared::clock::monotonic_ns;
 use shared::config::Wake;
 use shared::msg::{CommandSample, ReferenceSample};
 
-use super::machine::{self, Machine};
 use super::transport::{Bare, Endpoint, Iox, Kind, Payload, Socket, STOP};
+use crate::machine::{self, Machine};
 
 #[derive(Debug, Args, Serialize)]
 pub struct IpcArgs {

@@ -4,7 +4,6 @@
 pub mod beside;
 pub mod chain;
 pub mod ipc;
-pub mod machine;
 pub mod peer;
 pub mod scale;
 pub mod step;

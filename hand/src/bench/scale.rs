@@ -10,9 +10,9 @@ use clap::Args;
 use serde::Serialize;
 use shared::config::{self, Hand, Schedule};
 
-use super::machine::{self, Machine};
 use super::step::{profile, Profile};
 use crate::base::failure::{runtime, usage, Failure};
+use crate::machine::{self, Machine};
 
 #[derive(Debug, Args, Serialize)]
 pub struct ScaleArgs {

@@ -14,8 +14,8 @@ use shared::config::{self, Config, Schedule};
 use shared::msg::ReferenceSample;
 use shared::sdre::{Laps, Part, PartClock};
 
-use super::machine::{self, Machine};
 use crate::inprocess::{run_in_process, Row};
+use crate::machine::{self, Machine};
 
 /// The thesis' index tracking its sine with `preview`, built in beside the thumb.
 const INDEX: &str = include_str!("../../../configs/index-sine-preview.toml");

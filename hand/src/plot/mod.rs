@@ -470,3 +470,37 @@ fn latency_and_jitter(dir: &Path, name: &str, what: &str) -> Result<Vec<PathBuf>
     }
     Ok(out)
 }
+
+/// Figures of whatever was recorded, also after a failed run: per finger, and the fingertip
+/// paths of a hand of several.
+pub fn plot_fingers(hand: &shared::config::Hand, out: &std::path::Path) {
+    let dirs: Vec<std::path::PathBuf> = hand
+        .fingers
+        .iter()
+        .map(|cfg| crate::base::run_dir::finger_dir(hand, cfg, out))
+        .collect();
+    let mut all = true;
+    for dir in &dirs {
+        if !dir.join("trajectory.csv").exists() {
+            all = false;
+            continue;
+        }
+        match plot_run(dir) {
+            Ok(paths) => {
+                for p in paths {
+                    println!("figure {}", p.display());
+                }
+            }
+            Err(e) => eprintln!(
+                "hand: warning: could not draw the figures of {}: {e:#}",
+                dir.display()
+            ),
+        }
+    }
+    if all && hand.fingers.len() > 1 {
+        match fingertips(out, &hand.name, &hand.fingers, &dirs) {
+            Ok(p) => println!("figure {}", p.display()),
+            Err(e) => eprintln!("hand: warning: could not draw the fingertip paths: {e:#}"),
+        }
+    }
+}

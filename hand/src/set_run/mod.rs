@@ -2,7 +2,7 @@
 //! the run directory and say how it ended. `hand sim`, `hand run` and `hand bench loop` all run
 //! their sets through here.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
@@ -54,14 +54,7 @@ pub fn own_prefix(cfg: &Config) -> Result<PrefixLock, Failure> {
     crate::prefix_lock::take(&cfg.prefix).map_err(usage)
 }
 
-/// Where a finger's files go: the run directory for a hand of one, else its subdirectory.
-pub fn finger_dir(hand: &Hand, cfg: &Config, out: &Path) -> PathBuf {
-    if hand.fingers.len() > 1 {
-        out.join(&cfg.finger_name)
-    } else {
-        out.to_path_buf()
-    }
-}
+pub use crate::base::run_dir::finger_dir;
 
 /// The processes of a hand's set: the plant, one controller per finger, reference-gen.
 fn members(
