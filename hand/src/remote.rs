@@ -13,7 +13,8 @@ use zenoh::pubsub::Subscriber;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::gateway::wire::{self, Head, Row};
+use crate::gateway::wire::{self, Head};
+use crate::rows::Record;
 
 /// The session's configuration: a Zenoh JSON5 file when `endpoint` names one, otherwise a
 /// client connecting to `endpoint` (`tcp/HOST:PORT`, `tls/HOST:PORT`) with scouting off.
@@ -47,10 +48,10 @@ pub fn client_config(endpoint: &str) -> Result<zenoh::Config> {
 const QUEUE: usize = 8192;
 
 /// One sample of a remote set.
-pub struct Remote {
+pub struct RemoteSample {
     pub finger: String,
     pub head: Head,
-    pub row: Row,
+    pub row: Record,
 }
 
 pub struct RemoteSet {
@@ -114,7 +115,7 @@ impl RemoteSet {
     /// not decode are passed over (counted), and so is anything untrusted (see
     /// [`rejected`](Self::rejected)): a sample is taken only while the gateway's token is
     /// alive, with finite values, and later in the gateway's sequence on its key than the last.
-    pub fn next(&mut self, timeout: Duration) -> Option<Remote> {
+    pub fn next(&mut self, timeout: Duration) -> Option<RemoteSample> {
         self.update_alive();
         let mut wait = timeout;
         loop {
@@ -126,7 +127,7 @@ impl RemoteSet {
             };
             match wire::decode(&sample.payload().to_bytes()) {
                 Ok((head, row)) => match self.trusted(&key, &head) {
-                    Ok(()) => return Some(Remote { finger, head, row }),
+                    Ok(()) => return Some(RemoteSample { finger, head, row }),
                     Err(why) => self.reject(format!("{key}: {why}")),
                 },
                 Err(e @ wire::WireError::NonFinite(_)) => self.reject(format!("{key}: {e}")),

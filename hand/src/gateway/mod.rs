@@ -169,7 +169,7 @@ fn publish(
                         r.finger(slot, &name)?;
                     }
                 }
-                Item::Row { slot, joints, row } => {
+                Item::Record { slot, joints, row } => {
                     zenoh.row(slot, joints, &row)?;
                     if let Some(r) = ros.as_mut() {
                         r.row(slot, joints, &row);

@@ -17,7 +17,7 @@ use ros2_client::{
 use serde::{Deserialize, Serialize};
 use shared::model::MAX_JOINTS;
 
-use super::wire::Row;
+use crate::rows::Record;
 use crate::rows::{CmdRow, RefRow, StateRow};
 
 /// `std_msgs/Header`.
@@ -188,7 +188,7 @@ impl RosOut {
 
     /// Publish what a row carries: the desired joints for a reference, the actual ones for a
     /// state; a command's torques become the next actual message's effort.
-    pub fn row(&mut self, slot: usize, joints: usize, row: &Row) {
+    pub fn row(&mut self, slot: usize, joints: usize, row: &Record) {
         let Some(Some(f)) = self.fingers.get_mut(slot) else {
             return;
         };
@@ -198,7 +198,7 @@ impl RosOut {
             frame_id: String::new(),
         };
         let sent = match row {
-            Row::Ref(r) => {
+            Record::Ref(r) => {
                 f.last_ref = Some(*r);
                 let m = JointState {
                     header: header(),
@@ -209,7 +209,7 @@ impl RosOut {
                 };
                 Some(f.desired.publish(m).is_ok())
             }
-            Row::State(s) => {
+            Record::State(s) => {
                 f.last_state = Some(*s);
                 let m = JointState {
                     header: header(),
@@ -220,12 +220,12 @@ impl RosOut {
                 };
                 Some(f.actual.publish(m).is_ok())
             }
-            Row::Cmd(c) => {
+            Record::Cmd(c) => {
                 f.tau = c.c.tau;
                 f.last_cmd = Some(*c);
                 None
             }
-            Row::Servo(_) => None,
+            Record::Servo(_) => None,
         };
         match sent {
             Some(true) => self.published += 1,

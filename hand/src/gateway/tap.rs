@@ -10,9 +10,9 @@ use anyhow::Result;
 use shared::ipc::{self, Bus, Svc, RECORD_BUFFER};
 
 use super::decimate::Decimator;
-use super::wire::Row;
 use crate::recorder::Inlets;
 use crate::rows::stream_index;
+use crate::rows::Record;
 
 /// Bits of the processes a finger's streams show alive.
 pub mod alive {
@@ -37,10 +37,10 @@ pub enum Item {
     /// A finger appeared: its slot and name.
     Finger { slot: usize, name: String },
     /// A kept sample of the finger in `slot` with `joints` joints.
-    Row {
+    Record {
         slot: usize,
         joints: usize,
-        row: Row,
+        row: Record,
     },
     /// The processes alive behind a finger changed ([`alive`] bits).
     Alive { slot: usize, mask: u8 },
@@ -71,7 +71,7 @@ struct Tap {
     inlets: Inlets,
     joints: Option<usize>,
     /// Rows that came before the joints were known.
-    early: Vec<Row>,
+    early: Vec<Record>,
     decimators: [Decimator; 4],
     mask: u8,
     quiet_since: Option<Instant>,
@@ -83,7 +83,7 @@ pub struct Taps {
     prefix: String,
     rate_hz: u32,
     slots: Vec<Option<(String, Tap)>>,
-    scratch: Vec<Row>,
+    scratch: Vec<Record>,
     last_listed: Option<Instant>,
     /// Counts of fingers let go, so the totals never go back.
     gone: Counts,
@@ -199,12 +199,12 @@ fn counts_of(i: &Inlets) -> (u64, u64) {
 }
 
 /// The time a row is decimated on: the set's own time, the servo frame's publish time.
-fn time_of(row: &Row) -> f64 {
+fn time_of(row: &Record) -> f64 {
     match row {
-        Row::Ref(r) => r.t,
-        Row::State(r) => r.s.t,
-        Row::Cmd(r) => r.c.t,
-        Row::Servo(r) => r.stamp.published_ns as f64 * 1e-9,
+        Record::Ref(r) => r.t,
+        Record::State(r) => r.s.t,
+        Record::Cmd(r) => r.c.t,
+        Record::Servo(r) => r.stamp.published_ns as f64 * 1e-9,
     }
 }
 
@@ -212,10 +212,16 @@ impl Tap {
     /// Decimate a row and hand it on (counted as dropped when the ring is full). Rows that
     /// come before the finger's joints are known (from its first state or command) wait for
     /// them, up to [`EARLY`] of them.
-    fn offer(&mut self, slot: usize, row: Row, c: &mut Counts, out: &mut impl FnMut(Item) -> bool) {
+    fn offer(
+        &mut self,
+        slot: usize,
+        row: Record,
+        c: &mut Counts,
+        out: &mut impl FnMut(Item) -> bool,
+    ) {
         match &row {
-            Row::State(s) => self.joints = Some(s.s.joints as usize),
-            Row::Cmd(m) => self.joints = Some(m.c.joints as usize),
+            Record::State(s) => self.joints = Some(s.s.joints as usize),
+            Record::Cmd(m) => self.joints = Some(m.c.joints as usize),
             _ => {}
         }
         let Some(joints) = self.joints else {
@@ -234,7 +240,7 @@ impl Tap {
         &mut self,
         slot: usize,
         joints: usize,
-        row: Row,
+        row: Record,
         c: &mut Counts,
         out: &mut impl FnMut(Item) -> bool,
     ) {
@@ -242,7 +248,7 @@ impl Tap {
             return;
         }
         c.kept += 1;
-        if !out(Item::Row { slot, joints, row }) {
+        if !out(Item::Record { slot, joints, row }) {
             c.dropped += 1;
         }
     }

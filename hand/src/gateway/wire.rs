@@ -23,7 +23,7 @@ use shared::model::MAX_JOINTS;
 use shared::msg::MAX_CHANNELS;
 
 use crate::columns::{self, Cols, Name};
-pub use crate::rows::Record as Row;
+use crate::rows::Record;
 
 pub const MAGIC: [u8; 4] = *b"hand";
 pub const VERSION: u16 = 1;
@@ -70,9 +70,9 @@ fn stream_code(s: Stream) -> u8 {
 }
 
 /// The header's count: joints, or a frame's channels.
-fn count_of(row: &Row, joints: usize) -> usize {
+fn count_of(row: &Record, joints: usize) -> usize {
     match row {
-        Row::Servo(r) => (r.s.channels as usize).min(MAX_CHANNELS),
+        Record::Servo(r) => (r.s.channels as usize).min(MAX_CHANNELS),
         _ => joints,
     }
 }
@@ -103,7 +103,7 @@ impl Cols for Bytes<'_> {
 }
 
 /// The binary message of `row` into `out` (cleared first).
-pub fn encode(row: &Row, joints: usize, rate_hz: u32, sent_before: u64, out: &mut Vec<u8>) {
+pub fn encode(row: &Record, joints: usize, rate_hz: u32, sent_before: u64, out: &mut Vec<u8>) {
     let count = count_of(row, joints);
     out.clear();
     out.extend_from_slice(&MAGIC);
@@ -144,7 +144,7 @@ impl Cols for Json {
 }
 
 /// The JSON message of `row`: its columns, with the header's fields beside them.
-pub fn encode_json(row: &Row, joints: usize, rate_hz: u32, sent_before: u64) -> Vec<u8> {
+pub fn encode_json(row: &Record, joints: usize, rate_hz: u32, sent_before: u64) -> Vec<u8> {
     let mut j = Json(Map::new());
     j.0.insert("stream".into(), Value::from(row.stream().name()));
     j.0.insert("rate_hz".into(), Value::from(rate_hz));
@@ -200,7 +200,7 @@ impl Cols for Reader<'_> {
 
 /// Decode a binary message: its header and row (the row's joint counts are set from the
 /// header).
-pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
+pub fn decode(bytes: &[u8]) -> Result<(Head, Record), WireError> {
     if bytes.len() < HEADER {
         return Err(WireError::Short(bytes.len()));
     }
@@ -260,17 +260,17 @@ pub fn decode(bytes: &[u8]) -> Result<(Head, Row), WireError> {
 }
 
 /// How many columns a row has on the wire.
-fn columns_of(row: &mut Row, count: usize) -> usize {
+fn columns_of(row: &mut Record, count: usize) -> usize {
     let mut b = Vec::new();
     let mut r = *row;
     columns::walk(&mut r, count, &mut Bytes(&mut b));
     b.len() / 8
 }
 
-fn set_joints(row: &mut Row, n: usize) {
+fn set_joints(row: &mut Record, n: usize) {
     match row {
-        Row::State(r) => r.s.joints = n as u32,
-        Row::Cmd(r) => r.c.joints = n as u32,
+        Record::State(r) => r.s.joints = n as u32,
+        Record::Cmd(r) => r.c.joints = n as u32,
         _ => {}
     }
 }
@@ -309,7 +309,7 @@ mod tests {
     #[test]
     fn a_state_is_the_documented_bytes() {
         let mut out = Vec::new();
-        encode(&Row::State(state_row()), 2, 100, 41, &mut out);
+        encode(&Record::State(state_row()), 2, 100, 41, &mut out);
         let mut want = b"hand".to_vec();
         want.extend_from_slice(&1u16.to_le_bytes());
         want.extend_from_slice(&[1, 2]);
@@ -340,7 +340,7 @@ mod tests {
                 sent_before: 41
             }
         );
-        let Row::State(back) = row else {
+        let Record::State(back) = row else {
             panic!("not a state")
         };
         let want = state_row();
@@ -352,7 +352,7 @@ mod tests {
         assert_eq!(back.s.joints, 2);
     }
 
-    fn rows() -> Vec<Row> {
+    fn rows() -> Vec<Record> {
         let mut c: shared::msg::CommandSample = shared::msg::blank();
         c.k = 5;
         c.t = 0.005;
@@ -372,7 +372,7 @@ mod tests {
             published_ns: 99,
         };
         vec![
-            Row::Ref(RefRow {
+            Record::Ref(RefRow {
                 stamp,
                 received_ns: 100,
                 k: 5,
@@ -383,12 +383,12 @@ mod tests {
                 zd: [1.0, 2.0, 3.0, 0.0],
                 zdd: [-1.0, -2.0, -3.0, 0.0],
             }),
-            Row::Cmd(CmdRow {
+            Record::Cmd(CmdRow {
                 stamp,
                 received_ns: 100,
                 c,
             }),
-            Row::Servo(ServoRow {
+            Record::Servo(ServoRow {
                 stamp,
                 received_ns: 100,
                 s: f,
@@ -397,12 +397,12 @@ mod tests {
     }
 
     /// CSV line of a row (the columns every encoding shares).
-    fn csv_of(row: &Row, n: usize) -> Vec<String> {
+    fn csv_of(row: &Record, n: usize) -> Vec<String> {
         let rec = match row {
-            Row::Ref(r) => stream_csv::reference_line(r, n),
-            Row::State(r) => stream_csv::state_line(r, n),
-            Row::Cmd(r) => stream_csv::command_line(r, n),
-            Row::Servo(r) => stream_csv::servo_line(r),
+            Record::Ref(r) => stream_csv::reference_line(r, n),
+            Record::State(r) => stream_csv::state_line(r, n),
+            Record::Cmd(r) => stream_csv::command_line(r, n),
+            Record::Servo(r) => stream_csv::servo_line(r),
         };
         rec.iter().map(str::to_string).collect()
     }
@@ -416,7 +416,7 @@ mod tests {
             assert_eq!(head.stream, row.stream());
             assert_eq!(csv_of(&back, 3), csv_of(&row, 3));
         }
-        let Row::Cmd(c) = decode(&{
+        let Record::Cmd(c) = decode(&{
             encode(&rows()[1], 3, 0, 0, &mut out);
             out.clone()
         })
@@ -431,15 +431,19 @@ mod tests {
 
     #[test]
     fn json_carries_the_csv_columns_by_name() {
-        for row in rows().into_iter().chain([Row::State(state_row())]) {
-            let n = if matches!(row, Row::State(_)) { 2 } else { 3 };
+        for row in rows().into_iter().chain([Record::State(state_row())]) {
+            let n = if matches!(row, Record::State(_)) {
+                2
+            } else {
+                3
+            };
             let v: serde_json::Value =
                 serde_json::from_slice(&encode_json(&row, n, 100, 7)).unwrap();
             let header = match &row {
-                Row::Ref(_) => stream_csv::reference_header(n),
-                Row::State(_) => stream_csv::state_header(n),
-                Row::Cmd(_) => stream_csv::command_header(n),
-                Row::Servo(r) => stream_csv::servo_header(r.s.used_channels()),
+                Record::Ref(_) => stream_csv::reference_header(n),
+                Record::State(_) => stream_csv::state_header(n),
+                Record::Cmd(_) => stream_csv::command_header(n),
+                Record::Servo(r) => stream_csv::servo_header(r.s.used_channels()),
             };
             let line = csv_of(&row, n);
             for (name, cell) in header.iter().zip(&line) {
@@ -457,7 +461,7 @@ mod tests {
     #[test]
     fn a_message_that_is_not_the_layout_is_refused() {
         let mut out = Vec::new();
-        encode(&Row::State(state_row()), 2, 100, 0, &mut out);
+        encode(&Record::State(state_row()), 2, 100, 0, &mut out);
         assert_eq!(decode(&out[..10]).unwrap_err(), WireError::Short(10));
         assert_eq!(
             decode(b"{\"k\": 1, \"t\": 0.5, \"xxxxxxxxxx\": 0}").unwrap_err(),
@@ -520,7 +524,7 @@ mod documented {
     fn the_documented_columns_are_the_wire_columns() {
         let doc = include_str!("../../../docs/gateway.md");
         let mut servo = columns::blank(Stream::Servo, 2);
-        if let Row::Servo(r) = &mut servo {
+        if let Record::Servo(r) = &mut servo {
             r.s.channel[..2].copy_from_slice(&[0, 3]);
             r.stamp = Stamp::default();
         }

@@ -15,8 +15,9 @@ use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
 use super::tap::alive;
-use super::wire::{self, Row};
+use super::wire;
 use crate::recorder::stream_index;
+use crate::rows::Record;
 use shared::ipc::Stream;
 
 /// Where the gateway listens unless `--listen` or a configuration says otherwise: loopback only.
@@ -182,7 +183,7 @@ impl ZenohOut {
     }
 
     /// Put one row on its stream's key.
-    pub fn row(&mut self, slot: usize, joints: usize, row: &Row) -> Result<()> {
+    pub fn row(&mut self, slot: usize, joints: usize, row: &Record) -> Result<()> {
         let Some(Some(f)) = self.fingers.get_mut(slot) else {
             return Ok(());
         };

@@ -9,8 +9,8 @@ use shared::msg::ReferenceSample;
 use super::draw::Liveness;
 use super::state::MonitorState;
 use super::Source;
-use crate::gateway::wire::Row;
 use crate::remote::RemoteSet;
+use crate::rows::Record;
 use crate::rows::RefRow;
 
 /// The charts' period hint for decimated samples: keep every one that comes.
@@ -99,12 +99,12 @@ impl Source for Zenoh {
 }
 
 /// One remote row into the panel's state.
-pub fn feed(st: &mut MonitorState, row: &Row, count: usize) {
+pub fn feed(st: &mut MonitorState, row: &Record, count: usize) {
     match row {
-        Row::Ref(r) => st.on_reference(&r.stamp, &reference_of(r, count)),
-        Row::Cmd(c) => st.on_command(&c.stamp, &c.c),
-        Row::State(s) => st.on_state(&s.stamp, &s.s),
-        Row::Servo(f) => st.on_servo(&f.stamp, &f.s),
+        Record::Ref(r) => st.on_reference(&r.stamp, &reference_of(r, count)),
+        Record::Cmd(c) => st.on_command(&c.stamp, &c.c),
+        Record::State(s) => st.on_state(&s.stamp, &s.s),
+        Record::Servo(f) => st.on_servo(&f.stamp, &f.s),
     }
 }
 
@@ -130,7 +130,7 @@ mod tests {
         assert_eq!((s.k, s.t, s.joints, s.deadline_misses), (30, 0.03, 2, 2));
         assert_eq!(s.preview[0].q, r.z);
         let mut st = MonitorState::new(PERIOD_HINT);
-        feed(&mut st, &Row::Ref(r), 2);
+        feed(&mut st, &Record::Ref(r), 2);
         assert_eq!(st.joints, 2);
         assert_eq!(st.desired[0].back(), Some(&(0.03, 0.5f64.to_degrees())));
     }

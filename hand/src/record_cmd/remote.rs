@@ -14,11 +14,11 @@ use crate::base::failure::{runtime, usage, Failure};
 use crate::base::signal::interrupted;
 use crate::record_cmd::RecordArgs;
 use crate::recorder::Recorder;
-use crate::remote::{Remote, RemoteSet};
+use crate::remote::{RemoteSample, RemoteSet};
 use crate::report::RemoteInfo;
 
 /// The first samples of the finger until one tells its joints (waiting up to `wait`).
-fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<Remote>), Failure> {
+fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<RemoteSample>), Failure> {
     let start = Instant::now();
     let mut pending = Vec::new();
     loop {

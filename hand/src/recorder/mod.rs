@@ -32,7 +32,7 @@ pub struct Recorder {
     /// The set's streams (none for a recording from Zenoh).
     inlets: Option<Inlets>,
     /// Per-stream counts of a recording from Zenoh, by [`stream_index`].
-    remote: Option<Remote>,
+    remote: Option<RemoteCounts>,
     /// Rows taken from the inlets, on their way through [`Recorder::take`].
     scratch: Vec<Record>,
     ring: Ring,
@@ -65,7 +65,7 @@ pub struct Inlets {
 /// What a recording from Zenoh counts per stream: its service name, the messages received and
 /// the gaps in the gateway's count (messages lost on the way).
 #[derive(Debug, Clone, Default)]
-pub struct Remote {
+pub struct RemoteCounts {
     pub names: [String; 4],
     pub received: [u64; 4],
     pub lost: [u64; 4],
@@ -146,7 +146,7 @@ impl Recorder {
     /// decimated selection: periods with no sample at all are not counted missing.
     pub fn remote(bus: &Bus, dir: &Path, joints: usize) -> Result<Self> {
         let mut r = Self::assemble(None, None, dir, joints, true, true)?;
-        let mut remote = Remote::default();
+        let mut remote = RemoteCounts::default();
         for s in [
             Stream::Reference,
             Stream::State,
