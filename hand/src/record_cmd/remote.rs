@@ -18,7 +18,11 @@ use crate::remote::{RemoteSample, RemoteSet};
 use crate::report::RemoteInfo;
 
 /// The first samples of the finger until one tells its joints (waiting up to `wait`).
-fn first(set: &mut RemoteSet, wait: f64, what: &str) -> Result<(usize, Vec<RemoteSample>), Failure> {
+fn first(
+    set: &mut RemoteSet,
+    wait: f64,
+    what: &str,
+) -> Result<(usize, Vec<RemoteSample>), Failure> {
     let start = Instant::now();
     let mut pending = Vec::new();
     loop {
