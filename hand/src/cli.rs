@@ -153,19 +153,19 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 crate::bench::ipc::check(&a).map_err(usage)?;
                 let report = crate::bench::ipc::run(&a).map_err(runtime)?;
                 print!("{}", report.table());
-                crate::bench::write_json(&a.json, &report).map_err(runtime)
+                crate::bench::write_json(&a.json, &report)
             }
             crate::bench::BenchWhat::Loop(a) => {
                 let report = crate::bench::chain::run(&a)?;
-                crate::bench::write_json(&a.json, &report).map_err(runtime)
+                crate::bench::write_json(&a.json, &report)
             }
             crate::bench::BenchWhat::Step(a) => {
                 let report = crate::bench::step::run(&a)?;
-                crate::bench::write_json(&a.json, &report).map_err(runtime)
+                crate::bench::write_json(&a.json, &report)
             }
             crate::bench::BenchWhat::Scale(a) => {
                 let report = crate::bench::scale::run(&a)?;
-                crate::bench::write_json(&a.json, &report).map_err(runtime)
+                crate::bench::write_json(&a.json, &report)
             }
         },
         Command::BenchPeer(a) => crate::bench::peer::run(&a).map_err(runtime),

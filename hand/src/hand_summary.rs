@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::Serialize;
 use shared::config::Hand;
 
-use crate::base::failure::{runtime, Failure};
+use crate::base::failure::Failure;
 use crate::report::Report;
 
 /// One finger's line.
@@ -130,9 +130,6 @@ impl HandSummary {
     }
 
     pub fn write(&self, out: &Path) -> Result<(), Failure> {
-        let path = out.join("summary.json");
-        let json = serde_json::to_string_pretty(self).map_err(runtime)?;
-        std::fs::write(&path, json + "\n")
-            .map_err(|e| runtime(anyhow::anyhow!("writing {}: {e}", path.display())))
+        crate::base::run_dir::write_json(&out.join("summary.json"), self)
     }
 }

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use clap::Args;
 use serde::Serialize;
 use shared::config::{self, Mode, Wake};
@@ -149,10 +149,7 @@ pub fn soak(args: SoakArgs) -> Result<(), Failure> {
     let soak = SoakReport::of(&summaries, cfg.duration);
     soak.print();
     let path = out.join("soak.json");
-    let json = serde_json::to_string_pretty(&soak).map_err(runtime)?;
-    std::fs::write(&path, json + "\n")
-        .with_context(|| format!("writing {}", path.display()))
-        .map_err(runtime)?;
+    crate::base::run_dir::write_json(&path, &soak)?;
     println!("wrote {}", path.display());
     run?;
     if soak.memory.is_empty() {

@@ -118,25 +118,32 @@ fn a_killed_bridge_is_restarted_after_the_safe_frame_and_goes_on_from_the_last_s
     assert!(s["restarts"][0]["down_s"].as_f64().is_some(), "{s}");
     assert!(s["servo_outputs"]["track_s"].as_f64().unwrap() > 2.0, "{s}");
     // The state goes on from where it was (a twin started afresh would jump back to the
-    // initial angles): no step between recorded periods larger than 0.01 rad.
+    // initial angles, 0.5 rad away): across the restart, the longest gap between recorded
+    // periods, the angles move less than 0.01 rad. (What follows is the controller catching
+    // up with a reference that went on while the bridge was away, longer on a loaded machine.)
     let traj = whole_lines(&out.join("trajectory.csv"));
-    let q = |l: &String| -> Vec<f64> {
+    let row = |l: &String| -> Vec<f64> {
         l.split(',')
-            .skip(2)
-            .take(2)
+            .skip(1)
+            .take(3)
             .map(|x| x.parse().unwrap())
             .collect()
     };
-    for w in traj[1..].windows(2) {
-        let (a, b) = (q(&w[0]), q(&w[1]));
-        let step = (a[0] - b[0]).abs().max((a[1] - b[1]).abs());
-        assert!(
-            step < 0.01,
-            "the state jumped {step} rad: {} → {}",
-            w[0],
-            w[1]
-        );
-    }
+    let rows: Vec<Vec<f64>> = traj[1..].iter().map(row).collect();
+    let gap = rows
+        .windows(2)
+        .max_by(|a, b| (a[1][0] - a[0][0]).total_cmp(&(b[1][0] - b[0][0])))
+        .unwrap();
+    let (before, after) = (&gap[0], &gap[1]);
+    let step = (before[1] - after[1])
+        .abs()
+        .max((before[2] - after[2]).abs());
+    assert!(
+        step < 0.01,
+        "across the restart (t = {} → {} s) the state jumped {step} rad",
+        before[0],
+        after[0]
+    );
     // What the board decoded: the first pulse of each channel after the release and restart
     // is within what re-engaging allows in a frame of the last one before (a bridge started
     // afresh would write the initial angles' pulse, hundreds of µs away).

@@ -36,11 +36,12 @@ pub enum BenchWhat {
 }
 
 /// Where to write the JSON report, if asked.
-pub fn write_json<T: serde::Serialize>(path: &Option<PathBuf>, value: &T) -> anyhow::Result<()> {
+pub fn write_json<T: serde::Serialize>(
+    path: &Option<PathBuf>,
+    value: &T,
+) -> Result<(), crate::base::failure::Failure> {
     if let Some(p) = path {
-        let text = serde_json::to_string_pretty(value)?;
-        std::fs::write(p, text + "\n")
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))?;
+        crate::base::run_dir::write_json(p, value)?;
         println!("wrote {}", p.display());
     }
     Ok(())

@@ -19,8 +19,9 @@ pub enum End {
     Stalled(f64),
     /// No frame from the servo bridge for this long (s): killed, the safe frame written.
     BridgeHung(f64),
-    /// A stream (service name) published by a process outside the set (PID).
-    Foreign(String, u32),
+    /// A stream (service name) published by a process outside the set (PID), and the samples
+    /// of outside processes dropped by then.
+    Foreign(String, u32, u64),
 }
 
 /// The outcome of a run from how it ended and how its processes exited.
@@ -71,10 +72,10 @@ pub fn conclude(
              wrote the safe frame to the board itself and stopped the set",
             s * 1e3
         ))),
-        End::Foreign(stream, pid) => Err(runtime(anyhow!(
+        End::Foreign(stream, pid, dropped) => Err(runtime(anyhow!(
             "{stream} is published by PID {pid}, a process outside this set (it took the \
              publisher slot, e.g. while a member restarted): hand stopped the set; the \
-             samples of that process are not recorded"
+             samples of that process are not recorded ({dropped} dropped by then)"
         ))),
     }
 }

@@ -139,7 +139,8 @@ pub fn watch(hand: &Hand, recorders: &mut [Recorder], w: &mut Watched) -> Result
             .iter()
             .find_map(|r| r.foreign_publisher(&w.members))
         {
-            break End::Foreign(stream, pid);
+            let dropped = recorders.iter().map(Recorder::foreign).sum();
+            break End::Foreign(stream, pid, dropped);
         }
         if let Some(child) = w.set.ended() {
             let at = started.elapsed().as_secs_f64();
