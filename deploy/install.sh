@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Install hand's five binaries and the deployment kit from a built workspace: a thin wrapper of
+# Install hand's six binaries and the deployment kit from a built workspace: a thin wrapper of
 # `hand install` (which holds the kit and does the work).
 #   deploy/install.sh [--prefix /usr/local] [--root DIR]
 # Build first: cargo build --release --workspace

@@ -68,8 +68,16 @@ pub enum Command {
     Record(crate::record_cmd::RecordArgs),
     /// Republish a running set beyond the box, decimated: Zenoh (binary or JSON samples,
     /// liveliness) and, with --ros2, ROS 2 JointState and diagnostics. Publishes only.
-    Gateway(crate::gateway::GatewayArgs),
-    /// Install the five binaries and the deployment kit (systemd units, logind drop-in, limits,
+    ///
+    /// Runs `hand-gateway` (installed beside `hand`) with these arguments: `hand gateway
+    /// --help` is its help.
+    #[command(disable_help_flag = true)]
+    Gateway {
+        /// The gateway's arguments (--prefix, --zenoh, --listen, --ros2, --rate, --json).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 0..)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// Install the six binaries and the deployment kit (systemd units, logind drop-in, limits,
     /// udev rule) on this machine.
     Install(crate::install::InstallArgs),
     /// Every controller variant on the same case, in-process: one table, JSON, CSV and
@@ -145,7 +153,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Sim(args) => crate::sim_cmd::sim(args),
         Command::Soak(args) => crate::soak::soak(args),
         Command::Record(args) => crate::record_cmd::record(args),
-        Command::Gateway(args) => crate::gateway::gateway(args),
+        Command::Gateway { args } => crate::cmd::gateway::gateway(args, cli.verbose, cli.quiet),
         Command::Install(args) => crate::install::install(&args),
         Command::Compare(args) => crate::compare::compare(&args),
         Command::Bench(b) => match b.what {

@@ -1,4 +1,4 @@
-//! `hand install [--prefix /usr/local] [--root /]`: the five binaries, taken from `hand`'s own
+//! `hand install [--prefix /usr/local] [--root /]`: the six binaries, taken from `hand`'s own
 //! directory (it starts its siblings from there, so they go together), into `PREFIX/bin`, and
 //! the deployment kit, built into `hand` from `deploy/`, under `ROOT/etc`: the systemd units
 //! (their `ExecStart` pointing at `PREFIX/bin`), the logind drop-in, the limits and the Maestro
@@ -24,12 +24,13 @@ pub struct InstallArgs {
 }
 
 /// The binaries of a set, `hand` first.
-pub const BINARIES: [&str; 5] = [
+pub const BINARIES: [&str; 6] = [
     "hand",
     "reference-gen",
     "controller",
     "plant-sim",
     "servo-bridge",
+    "hand-gateway",
 ];
 
 /// The kit: a path under `/etc` and the file's text.

@@ -4,7 +4,6 @@
 //! `hand monitor --zenoh`; it declares nothing a gateway would take input from.
 
 use std::collections::BTreeSet;
-use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{anyhow, Result};
@@ -13,36 +12,11 @@ use zenoh::pubsub::Subscriber;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::gateway::wire::{self, Head};
-use crate::rows::Record;
+use record::keys;
+use record::rows::Record;
+use record::wire::{self, Head};
 
-/// The session's configuration: a Zenoh JSON5 file when `endpoint` names one, otherwise a
-/// client connecting to `endpoint` (`tcp/HOST:PORT`, `tls/HOST:PORT`) with scouting off.
-pub fn client_config(endpoint: &str) -> Result<zenoh::Config> {
-    if Path::new(endpoint).is_file() {
-        return zenoh::Config::from_file(endpoint)
-            .map_err(|e| anyhow!("--zenoh {endpoint}: not a Zenoh configuration ({e})"));
-    }
-    let Some((proto, addr)) = endpoint.split_once('/') else {
-        return Err(anyhow!(
-            "--zenoh {endpoint}: neither a file nor an endpoint like tcp/192.168.1.10:7447"
-        ));
-    };
-    if proto.is_empty() || addr.is_empty() || endpoint.contains(['"', '\\']) {
-        return Err(anyhow!(
-            "--zenoh {endpoint}: an endpoint is PROTOCOL/HOST:PORT, like tcp/192.168.1.10:7447"
-        ));
-    }
-    let mut c = zenoh::Config::default();
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-        c.insert_json5(k, v)
-            .map_err(|e| anyhow!("--zenoh {endpoint}: {k}: {e}"))
-    };
-    set(&mut c, "mode", "\"client\"")?;
-    set(&mut c, "connect/endpoints", &format!("[\"{endpoint}\"]"))?;
-    set(&mut c, "scouting/multicast/enabled", "false")?;
-    Ok(c)
-}
+pub use record::keys::client_config;
 
 /// Samples queued between the network and the reader (a second of four streams at 2 kHz).
 const QUEUE: usize = 8192;
@@ -84,7 +58,7 @@ impl RemoteSet {
         let session = zenoh::open(config).wait().map_err(|e| {
             anyhow!("cannot reach a Zenoh peer at {endpoint} ({e}): is `hand gateway` running there, and listening on that address?")
         })?;
-        let key = format!("hand/{prefix}/{}/*", finger.unwrap_or("*"));
+        let key = keys::samples_of(prefix, finger);
         let samples = session
             .declare_subscriber(key.clone())
             .with(FifoChannel::new(QUEUE))
@@ -92,7 +66,7 @@ impl RemoteSet {
             .map_err(|e| anyhow!("cannot subscribe to {key}: {e}"))?;
         let alive = session
             .liveliness()
-            .declare_subscriber(format!("hand/{prefix}/**"))
+            .declare_subscriber(keys::all_of(prefix))
             .history(true)
             .wait()
             .map_err(|e| anyhow!("cannot subscribe to the liveliness of hand/{prefix}: {e}"))?;
@@ -122,7 +96,7 @@ impl RemoteSet {
             let sample = self.samples.recv_timeout(wait).ok().flatten()?;
             wait = Duration::ZERO;
             let key = sample.key_expr().as_str().to_string();
-            let Some(finger) = finger_of(&self.prefix, &key) else {
+            let Some(finger) = keys::finger_of(&self.prefix, &key) else {
                 continue;
             };
             match wire::decode(&sample.payload().to_bytes()) {
@@ -197,17 +171,15 @@ impl RemoteSet {
     /// Whether the gateway's own token is alive.
     pub fn gateway_alive(&mut self) -> bool {
         self.update_alive();
-        self.tokens
-            .contains(&format!("hand/{}/gateway", self.prefix))
+        self.tokens.contains(&keys::gateway_token(&self.prefix))
     }
 
     /// The processes alive behind `finger` (their tokens' last chunk).
     pub fn processes(&mut self, finger: &str) -> Vec<String> {
         self.update_alive();
-        let head = format!("hand/{}/{finger}/alive/", self.prefix);
         self.tokens
             .iter()
-            .filter_map(|t| t.strip_prefix(&head))
+            .filter_map(|t| keys::process_of(&self.prefix, finger, t))
             .map(str::to_string)
             .collect()
     }
@@ -216,45 +188,13 @@ impl RemoteSet {
     /// others by name.
     pub fn fingers(&mut self) -> Vec<String> {
         self.update_alive();
-        let head = format!("hand/{}/", self.prefix);
         let mut out: Vec<String> = self
             .tokens
             .iter()
-            .filter_map(|t| t.strip_prefix(&head)?.split_once("/alive/"))
-            .map(|(f, _)| f.to_string())
+            .filter_map(|t| keys::finger_of_token(&self.prefix, t))
+            .map(str::to_string)
             .collect();
-        crate::base::fingers::rank_fingers(&mut out);
+        record::fingers::rank_fingers(&mut out);
         out
-    }
-}
-
-/// The finger of a sample key `hand/<prefix>/<finger>/<stream>` (None for the gateway's own).
-fn finger_of(prefix: &str, key: &str) -> Option<String> {
-    let rest = key.strip_prefix(&format!("hand/{prefix}/"))?;
-    let (finger, _) = rest.split_once('/')?;
-    (finger != "gateway").then(|| finger.to_string())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn an_endpoint_or_a_file_makes_the_client_configuration() {
-        let c = client_config("tcp/10.0.0.2:7447").unwrap();
-        assert!(c
-            .get_json("connect/endpoints")
-            .unwrap()
-            .contains("tcp/10.0.0.2:7447"));
-        assert!(c.get_json("mode").unwrap().contains("client"));
-        for bad in ["10.0.0.2:7447", "tcp/", "/x", "tcp/\"a"] {
-            assert!(client_config(bad).is_err(), "{bad}");
-        }
-        assert_eq!(
-            finger_of("p", "hand/p/thumb/state").as_deref(),
-            Some("thumb")
-        );
-        assert_eq!(finger_of("p", "hand/p/gateway/status"), None);
-        assert_eq!(finger_of("p", "hand/q/thumb/state"), None);
     }
 }

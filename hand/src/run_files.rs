@@ -13,9 +13,9 @@ use ::csv::StringRecord;
 use anyhow::{Context, Result};
 
 use crate::inprocess::Row;
-use crate::rows::{CmdRow, Record, RefRow, StateRow};
-use crate::stream_csv as csv;
 use crate::summary::SummaryAcc;
+use record::csv;
+use record::rows::{CmdRow, Record, RefRow, StateRow};
 use shared::sdre::Diagnostics;
 
 /// How often the files are flushed to the kernel.

@@ -1,5 +1,5 @@
 //! Fuzzing every decoder that reads bytes from outside the process: the Zenoh wire
-//! (`gateway::wire::decode`), the recorded-reference CSV (`Table::parse`, `Recorded::from_table`),
+//! (`record::wire::decode`), the recorded-reference CSV (`Table::parse`, `Recorded::from_table`),
 //! the configuration (`config::parse_hand`), the Maestro's answers (Get Errors, Get Position:
 //! two bytes, every one of the 65,536 tried) and the emulated board's decoders of what a bridge
 //! writes (Maestro compact protocol, SSC-32 lines). A deterministic mutation fuzzer: valid seeds
@@ -10,7 +10,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use hand::gateway::wire;
+use record::wire;
 use servo_bridge::protocol::{maestro_errors, ssc32_parse, MaestroDecoder, MaestroErrors};
 use shared::config;
 use shared::reference::recorded::{HandJoints, Recorded, Table, Unit};

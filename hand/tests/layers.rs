@@ -108,8 +108,8 @@ fn the_modules_of_hand_form_no_cycle() {
     if let Some(c) = cycle(&g) {
         panic!("a cycle of modules: {}", c.join(" → "));
     }
-    // No command imports another (`emulated`, `gateway` and `monitor` are also what other
-    // modules use: the emulated board, the wire format, the views).
+    // No command imports another (`emulated` and `monitor` are also what other modules use:
+    // the emulated board, the views; `cmd/` holds one file per command).
     let commands = [
         "sim_cmd",
         "run_cmd",
@@ -120,6 +120,7 @@ fn the_modules_of_hand_form_no_cycle() {
         "identify",
         "calibrate",
         "install",
+        "cmd",
     ];
     for c in commands {
         let named: Vec<&String> = g[c]
@@ -130,7 +131,6 @@ fn the_modules_of_hand_form_no_cycle() {
     }
     // The bottom layer stands on nothing of hand's.
     assert!(g["base"].is_empty(), "base uses {:?}", g["base"]);
-    assert!(g["rows"].is_empty(), "rows uses {:?}", g["rows"]);
 }
 
 #[test]

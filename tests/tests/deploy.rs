@@ -35,7 +35,10 @@ fn the_systemd_units_verify_clean() {
     let gateway = dir.join("hand-gateway@t1.service");
     let text = std::fs::read_to_string(root().join("deploy/systemd/hand-gateway@.service"))
         .unwrap()
-        .replace("/usr/local/bin/hand", bin("hand").to_str().unwrap());
+        .replace(
+            "/usr/local/bin/hand-gateway",
+            bin("hand-gateway").to_str().unwrap(),
+        );
     std::fs::write(&gateway, text).unwrap();
     units.push(gateway);
     let o = Command::new("systemd-analyze")
@@ -74,7 +77,7 @@ fn the_units_command_lines_are_accepted_by_the_processes() {
 }
 
 #[test]
-fn the_gateway_units_command_line_is_accepted_by_hand() {
+fn the_gateway_units_command_line_is_accepted_by_the_gateway() {
     let unit =
         std::fs::read_to_string(root().join("deploy/systemd/hand-gateway@.service")).unwrap();
     let line = unit.lines().find(|l| l.starts_with("ExecStart=")).unwrap();
@@ -87,8 +90,10 @@ fn the_gateway_units_command_line_is_accepted_by_hand() {
         .map(|a| a.replace("%i", "t1"))
         .chain(["--rate".to_string(), "20000".to_string()])
         .collect();
-    assert_eq!(args[0], "gateway");
-    let o = Command::new(bin("hand")).args(&args).output().unwrap();
+    let o = Command::new(bin("hand-gateway"))
+        .args(&args)
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--rate must be"), "{err}");
@@ -123,6 +128,7 @@ fn hand_install_places_the_binaries_and_the_kit() {
         "controller",
         "plant-sim",
         "servo-bridge",
+        "hand-gateway",
     ] {
         assert!(dir.join("opt/hand/bin").join(b).exists(), "{b}");
     }

@@ -4,6 +4,6 @@
 
 pub mod config;
 pub mod failure;
-pub mod fingers;
+pub mod ready;
 pub mod run_dir;
 pub mod signal;

@@ -1,11 +1,14 @@
-//! What `hand bench loop --gateway` runs beside the set: a `hand gateway` on the bench's prefix
+//! What `hand bench loop --gateway` runs beside the set: a `hand-gateway` on the bench's prefix
 //! (Zenoh on a loopback port of its own, with `ros2` also ROS 2), at normal priority as it
-//! would run on a controller box, started before the set and stopped after it.
+//! would run on a controller box, started before the set (once it notifies `READY=1`, as its
+//! systemd unit would wait for) and stopped after it.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use crate::base::ready::Notify;
 
 use anyhow::{anyhow, Context, Result};
 use serde::Serialize;
@@ -38,8 +41,8 @@ pub struct Beside {
     lines: mpsc::Receiver<String>,
 }
 
-/// Start a gateway on `prefix` at `rate` Hz (listening on a free loopback port), once it says
-/// it republishes; None for [`GatewayMode::Off`].
+/// Start a gateway on `prefix` at `rate` Hz (listening on a free loopback port), once it is
+/// ready; None for [`GatewayMode::Off`].
 pub fn start(mode: GatewayMode, prefix: &str, rate: u32) -> Result<Option<Beside>> {
     if mode == GatewayMode::Off {
         return Ok(None);
@@ -48,10 +51,9 @@ pub fn start(mode: GatewayMode, prefix: &str, rate: u32) -> Result<Option<Beside
         .and_then(|l| l.local_addr())
         .context("finding a free loopback port for the gateway")?
         .port();
-    let exe = std::env::current_exe().context("locating the hand binary")?;
+    let exe = crate::supervise::binary("hand-gateway")?;
     let mut cmd = Command::new(exe);
     cmd.args([
-        "gateway",
         "--prefix",
         prefix,
         "--rate",
@@ -62,11 +64,13 @@ pub fn start(mode: GatewayMode, prefix: &str, rate: u32) -> Result<Option<Beside
     if mode == GatewayMode::Ros2 {
         cmd.arg("--ros2");
     }
+    let notify = Notify::new()?;
+    notify.pass_to(&mut cmd);
     let mut child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
-        .context("starting hand gateway")?;
+        .context("starting hand-gateway")?;
     let (tx, lines) = mpsc::channel();
     let out = child.stdout.take().context("the gateway's output")?;
     std::thread::spawn(move || {
@@ -74,21 +78,7 @@ pub fn start(mode: GatewayMode, prefix: &str, rate: u32) -> Result<Option<Beside
             let _ = tx.send(l);
         }
     });
-    let start = Instant::now();
-    loop {
-        match lines.recv_timeout(Duration::from_millis(100)) {
-            Ok(l) if l.contains("republishing") => break,
-            Ok(_) => {}
-            Err(_) if start.elapsed() > Duration::from_secs(30) => {
-                let _ = child.kill();
-                return Err(anyhow!("hand gateway did not start within 30 s"));
-            }
-            Err(_) => {}
-        }
-        if let Some(status) = child.try_wait()? {
-            return Err(anyhow!("hand gateway exited at start ({status})"));
-        }
-    }
+    notify.wait_ready(&mut child, "hand-gateway", Duration::from_secs(30))?;
     Ok(Some(Beside { child, lines }))
 }
 
@@ -97,7 +87,7 @@ impl Beside {
     pub fn stop(mut self) -> Result<String> {
         let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
         let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT);
-        let status = self.child.wait().context("waiting for hand gateway")?;
+        let status = self.child.wait().context("waiting for hand-gateway")?;
         let done = self
             .lines
             .recv_timeout(Duration::from_secs(1))
@@ -106,7 +96,7 @@ impl Beside {
             .find(|l| l.contains("done:"))
             .unwrap_or_default();
         if !status.success() {
-            return Err(anyhow!("hand gateway failed ({status}): {done}"));
+            return Err(anyhow!("hand-gateway failed ({status}): {done}"));
         }
         Ok(done)
     }

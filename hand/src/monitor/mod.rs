@@ -4,6 +4,7 @@
 //! Esc or Ctrl-C with the terminal restored.
 
 pub mod draw;
+#[cfg(feature = "zenoh")]
 pub mod remote;
 pub mod state;
 
@@ -99,7 +100,7 @@ fn key() -> Result<Key> {
     Ok(Key::Nothing)
 }
 
-use crate::base::fingers::fingers_of;
+use record::fingers::fingers_of;
 
 /// The finger after (or before) `now` among `fingers`.
 fn step(fingers: &[String], now: &str, key: Key) -> Option<String> {
@@ -230,8 +231,16 @@ pub fn run(args: &MonitorArgs) -> Result<()> {
     // SIGTERM or Ctrl-C end the panel through its terminal guard, never leaving it raw.
     crate::base::signal::polled().map_err(|f| anyhow::anyhow!("{f}"))?;
     if let Some(endpoint) = &args.zenoh {
-        let mut source = remote::Zenoh::open(endpoint, &args.prefix, &args.finger)?;
-        return panel(&mut source, &args.finger, remote::PERIOD_HINT);
+        #[cfg(feature = "zenoh")]
+        {
+            let mut source = remote::Zenoh::open(endpoint, &args.prefix, &args.finger)?;
+            return panel(&mut source, &args.finger, remote::PERIOD_HINT);
+        }
+        #[cfg(not(feature = "zenoh"))]
+        return Err(anyhow::anyhow!(
+            "--zenoh {endpoint}: {}",
+            crate::base::failure::WITHOUT_ZENOH
+        ));
     }
     let bus = Bus::passive(&args.prefix, &args.finger);
     let (node, _) = ipc::named_node(&format!("{}/hand-monitor", bus.prefix))?;

@@ -10,8 +10,8 @@ use super::draw::Liveness;
 use super::state::MonitorState;
 use super::Source;
 use crate::remote::RemoteSet;
-use crate::rows::Record;
-use crate::rows::RefRow;
+use record::rows::Record;
+use record::rows::RefRow;
 
 /// The charts' period hint for decimated samples: keep every one that comes.
 pub const PERIOD_HINT: f64 = super::state::WINDOW_S / 2000.0;

@@ -3,6 +3,7 @@
 //! when the set stops or on Ctrl-C. It only subscribes: it neither creates a service nor
 //! imposes settings, and the set never waits for it.
 
+#[cfg(feature = "zenoh")]
 pub mod remote;
 
 use std::path::{Path, PathBuf};
@@ -95,7 +96,12 @@ pub fn check(args: &RecordArgs) -> Result<(), Failure> {
 pub fn record(args: RecordArgs) -> Result<(), Failure> {
     check(&args)?;
     if args.zenoh.is_some() {
+        #[cfg(feature = "zenoh")]
         return remote::record(args);
+        #[cfg(not(feature = "zenoh"))]
+        return Err(crate::base::failure::usage(anyhow::anyhow!(
+            crate::base::failure::WITHOUT_ZENOH
+        )));
     }
     let bus = Bus::passive(&args.prefix, &args.finger);
     crate::base::signal::polled()?;

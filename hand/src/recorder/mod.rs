@@ -5,13 +5,12 @@ use std::path::Path;
 use std::time::Duration;
 
 use crate::latency::Stage;
-use crate::rows::{CmdRow, Record, RefRow, ServoRow, StateRow};
 use crate::run_files::{StreamFiles, Written};
 use anyhow::Result;
-use shared::clock::monotonic_ns;
+use record::inlets::Inlets;
+use record::rows::{CmdRow, Record, RefRow, ServoRow, StateRow};
 use shared::config::Wake;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
-use shared::msg::{CommandSample, ReferenceSample, ServoSample, StateSample};
 
 mod rows;
 mod trust;
@@ -53,15 +52,6 @@ pub struct Recorder {
     pub stages: Vec<Stage>,
 }
 
-/// The subscriptions of a recording in shared memory (the gateway's too).
-pub struct Inlets {
-    pub refs: Inlet<ReferenceSample>,
-    pub states: Inlet<StateSample>,
-    pub cmds: Inlet<CommandSample>,
-    /// The bridge's frames (runs with the servo bridge).
-    pub servo: Option<Inlet<ServoSample>>,
-}
-
 /// What a recording from Zenoh counts per stream: its service name, the messages received and
 /// the gaps in the gateway's count (messages lost on the way).
 #[derive(Debug, Clone, Default)]
@@ -73,7 +63,7 @@ pub struct RemoteCounts {
     pub servo: bool,
 }
 
-pub use crate::rows::stream_index;
+pub use record::rows::stream_index;
 
 /// The producer end of the ring to the writer, with the samples it had to drop.
 struct Ring {
@@ -401,60 +391,5 @@ impl Recorder {
             written,
             dropped: self.ring.dropped,
         })
-    }
-}
-
-impl Inlets {
-    /// Open the services of a running set as they are, imposing nothing (the servo stream
-    /// when the set has one), each with room for `buffer` samples.
-    pub fn attach(node: &iceoryx2::prelude::Node<Svc>, bus: &Bus, buffer: usize) -> Result<Self> {
-        Ok(Inlets {
-            refs: Inlet::open_existing(node, bus, Stream::Reference, buffer)?,
-            states: Inlet::open_existing(node, bus, Stream::State, buffer)?,
-            cmds: Inlet::open_existing(node, bus, Stream::Command, buffer)?,
-            servo: Inlet::open_existing(node, bus, Stream::Servo, buffer).ok(),
-        })
-    }
-
-    /// Every pending sample as rows, stamped now, in the order the chain publishes them.
-    pub fn drain(&mut self, rows: &mut Vec<Record>) -> Result<()> {
-        self.refs.drain(|st, r| {
-            let p = &r.preview[0];
-            rows.push(Record::Ref(RefRow {
-                stamp: *st,
-                received_ns: monotonic_ns(),
-                k: r.k,
-                t: r.t,
-                scheduled_ns: r.scheduled_ns,
-                deadline_misses: r.deadline_misses,
-                z: p.q,
-                zd: p.qd,
-                zdd: p.qdd,
-            }))
-        })?;
-        self.cmds.drain(|stamp, c| {
-            rows.push(Record::Cmd(CmdRow {
-                stamp: *stamp,
-                received_ns: monotonic_ns(),
-                c: *c,
-            }))
-        })?;
-        self.states.drain(|stamp, s| {
-            rows.push(Record::State(StateRow {
-                stamp: *stamp,
-                received_ns: monotonic_ns(),
-                s: *s,
-            }))
-        })?;
-        if let Some(servo) = self.servo.as_mut() {
-            servo.drain(|stamp, s| {
-                rows.push(Record::Servo(ServoRow {
-                    stamp: *stamp,
-                    received_ns: monotonic_ns(),
-                    s: *s,
-                }))
-            })?;
-        }
-        Ok(())
     }
 }

@@ -110,6 +110,9 @@ pub enum ProcError {
     /// Bad configuration or arguments (exit 2).
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A bad command line: what is wrong and what would fix it (exit 2).
+    #[error("{0}")]
+    Usage(String),
     /// Transport failures (exit 1).
     #[error(transparent)]
     Ipc(#[from] IpcError),
@@ -128,7 +131,7 @@ pub enum ProcError {
 impl ProcError {
     pub fn exit_code(&self) -> i32 {
         match self {
-            ProcError::Config(_) => 2,
+            ProcError::Config(_) | ProcError::Usage(_) => 2,
             _ => 1,
         }
     }

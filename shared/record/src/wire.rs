@@ -278,8 +278,8 @@ fn set_joints(row: &mut Record, n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::csv;
     use crate::rows::{CmdRow, RefRow, ServoRow, StateRow};
-    use crate::stream_csv;
     use shared::msg::{CommandFlags, OutputState, Source, Stamp};
 
     fn state_row() -> StateRow {
@@ -344,10 +344,7 @@ mod tests {
             panic!("not a state")
         };
         let want = state_row();
-        assert_eq!(
-            stream_csv::state_line(&back, 2),
-            stream_csv::state_line(&want, 2)
-        );
+        assert_eq!(csv::state_line(&back, 2), csv::state_line(&want, 2));
         assert_eq!(back.s.commands_rejected, 4);
         assert_eq!(back.s.joints, 2);
     }
@@ -399,10 +396,10 @@ mod tests {
     /// CSV line of a row (the columns every encoding shares).
     fn csv_of(row: &Record, n: usize) -> Vec<String> {
         let rec = match row {
-            Record::Ref(r) => stream_csv::reference_line(r, n),
-            Record::State(r) => stream_csv::state_line(r, n),
-            Record::Cmd(r) => stream_csv::command_line(r, n),
-            Record::Servo(r) => stream_csv::servo_line(r),
+            Record::Ref(r) => csv::reference_line(r, n),
+            Record::State(r) => csv::state_line(r, n),
+            Record::Cmd(r) => csv::command_line(r, n),
+            Record::Servo(r) => csv::servo_line(r),
         };
         rec.iter().map(str::to_string).collect()
     }
@@ -440,10 +437,10 @@ mod tests {
             let v: serde_json::Value =
                 serde_json::from_slice(&encode_json(&row, n, 100, 7)).unwrap();
             let header = match &row {
-                Record::Ref(_) => stream_csv::reference_header(n),
-                Record::State(_) => stream_csv::state_header(n),
-                Record::Cmd(_) => stream_csv::command_header(n),
-                Record::Servo(r) => stream_csv::servo_header(r.s.used_channels()),
+                Record::Ref(_) => csv::reference_header(n),
+                Record::State(_) => csv::state_header(n),
+                Record::Cmd(_) => csv::command_header(n),
+                Record::Servo(r) => csv::servo_header(r.s.used_channels()),
             };
             let line = csv_of(&row, n);
             for (name, cell) in header.iter().zip(&line) {

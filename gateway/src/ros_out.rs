@@ -17,8 +17,8 @@ use ros2_client::{
 use serde::{Deserialize, Serialize};
 use shared::model::MAX_JOINTS;
 
-use crate::rows::Record;
-use crate::rows::{CmdRow, RefRow, StateRow};
+use record::rows::Record;
+use record::rows::{CmdRow, RefRow, StateRow};
 
 /// `std_msgs/Header`.
 #[derive(Debug, Clone, Serialize, Deserialize)]

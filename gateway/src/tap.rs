@@ -9,26 +9,11 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use shared::ipc::{self, Bus, Svc, RECORD_BUFFER};
 
-use super::decimate::Decimator;
-use crate::recorder::Inlets;
-use crate::rows::stream_index;
-use crate::rows::Record;
-
-/// Bits of the processes a finger's streams show alive.
-pub mod alive {
-    pub const REFERENCE_GEN: u8 = 1;
-    pub const CONTROLLER: u8 = 2;
-    /// The plant simulator, or the servo bridge when the finger has a servo stream.
-    pub const PLANT: u8 = 4;
-    pub const SERVO_BRIDGE: u8 = 8;
-    /// Each bit's process name (the liveliness token's last chunk).
-    pub const NAMES: [(u8, &str); 4] = [
-        (REFERENCE_GEN, "reference-gen"),
-        (CONTROLLER, "controller"),
-        (PLANT, "plant-sim"),
-        (SERVO_BRIDGE, "servo-bridge"),
-    ];
-}
+use crate::decimate::Decimator;
+use record::inlets::Inlets;
+use record::keys::alive;
+use record::rows::stream_index;
+use record::rows::Record;
 
 /// What the shared-memory side tells the publishing side. A row travels by value: the ring is
 /// allocated once, and a boxed row would allocate per sample.
@@ -121,7 +106,7 @@ impl Taps {
             return;
         }
         self.last_listed = Some(Instant::now());
-        for name in crate::base::fingers::fingers_of(&self.prefix) {
+        for name in record::fingers::fingers_of(&self.prefix) {
             if self.slots.iter().flatten().any(|(n, _)| *n == name) {
                 continue;
             }

@@ -1,5 +1,5 @@
-//! The columns of every recorded stream, listed once: the CSV files (`stream_csv`), the
-//! gateway's binary layout and its JSON (`gateway::wire`) all walk these lists, so a column
+//! The columns of every recorded stream, listed once: the CSV files ([`crate::csv`]), the
+//! gateway's binary layout and its JSON ([`crate::wire`]) all walk these lists, so a column
 //! added here appears in all three, in the same order, under the same name.
 //!
 //! A list visits a row's fields by mutable reference: writers read them, the wire's decoder

@@ -4,7 +4,7 @@
 //! floats or names; no empty cells), so `pandas.read_csv` gives each its dtype without
 //! surprises. A file cut short by a kill ends with at most one partial last line.
 
-use csv::StringRecord;
+use ::csv::StringRecord;
 use shared::model::MAX_JOINTS;
 
 use crate::columns::{self, Cols, Name};

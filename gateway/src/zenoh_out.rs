@@ -5,8 +5,6 @@
 //! rather than waits when the network is congested. It declares no subscriber and no
 //! queryable: nothing from the network reaches the set through it.
 
-use std::path::Path;
-
 use anyhow::{anyhow, Context, Result};
 use zenoh::bytes::Encoding;
 use zenoh::liveliness::LivelinessToken;
@@ -14,80 +12,10 @@ use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
-use super::tap::alive;
-use super::wire;
-use crate::recorder::stream_index;
-use crate::rows::Record;
-use shared::ipc::Stream;
-
-/// Where the gateway listens unless `--listen` or a configuration says otherwise: loopback only.
-pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
-
-/// The access-control list built into the gateway's default configuration (the shipped TLS
-/// configuration carries the same rules): deny by default; let the gateway's own samples, status
-/// and liveliness tokens out on `hand/**`, and let viewers subscribe to them and ask which
-/// tokens are alive. No put, delete, query or liveliness token from any other session is taken
-/// in, so nobody can forge a finger's samples or processes through the gateway.
-pub const ACCESS_CONTROL: &str = r#"{
-  enabled: true,
-  default_permission: "deny",
-  rules: [
-    { id: "views-out", messages: ["put", "liveliness_token"], flows: ["egress"],
-      key_exprs: ["hand/**"], permission: "allow" },
-    { id: "views-in",
-      messages: ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
-      flows: ["ingress"], key_exprs: ["hand/**"], permission: "allow" },
-  ],
-  subjects: [{ id: "every-link", link_protocols: ["tcp", "tls"] }],
-  policies: [{ rules: ["views-out", "views-in"], subjects: ["every-link"] }],
-}"#;
-
-/// The gateway's Zenoh configuration: the file's, taken as it is, or a peer listening on
-/// `listen` (loopback by default) with scouting off (nothing leaves the box unless a
-/// configuration says so) and [`ACCESS_CONTROL`] built in. The second value is a warning for a
-/// file whose access control is off.
-pub fn gateway_config(
-    file: Option<&Path>,
-    listen: &str,
-) -> Result<(zenoh::Config, Option<String>)> {
-    if let Some(path) = file {
-        let c = zenoh::Config::from_file(path).map_err(|e| {
-            anyhow!(
-                "{}: not a Zenoh configuration ({e}); see configs/zenoh-gateway-tls.json5",
-                path.display()
-            )
-        })?;
-        let acl = c.get_json("access_control/enabled").unwrap_or_default();
-        let warning = (acl.trim() != "true").then(|| {
-            format!(
-                "{}: access_control is not enabled: any Zenoh session that reaches this gateway \
-                 can put forged samples on hand/** for viewers (see docs/gateway.md, \"Trust\")",
-                path.display()
-            )
-        });
-        return Ok((c, warning));
-    }
-    if listen.contains(['"', '\\']) || !listen.contains('/') {
-        return Err(anyhow!(
-            "--listen {listen}: an endpoint is PROTOCOL/HOST:PORT, like tcp/127.0.0.1:7447"
-        ));
-    }
-    let mut c = zenoh::Config::default();
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-        c.insert_json5(k, v)
-            .map_err(|e| anyhow!("zenoh configuration {k}: {e}"))
-    };
-    set(&mut c, "mode", "\"peer\"")?;
-    set(&mut c, "listen/endpoints", &format!("[\"{listen}\"]"))?;
-    set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(&mut c, "access_control", ACCESS_CONTROL)?;
-    Ok((c, None))
-}
-
-/// The key of a finger's stream.
-pub fn stream_key(prefix: &str, finger: &str, stream: Stream) -> String {
-    format!("hand/{prefix}/{finger}/{}", stream.name())
-}
+use record::keys::{self, alive};
+use record::rows::stream_index;
+use record::rows::Record;
+use record::wire;
 
 /// One finger's publishers and tokens.
 struct Finger {
@@ -126,7 +54,7 @@ impl ZenohOut {
         })?;
         let token = session
             .liveliness()
-            .declare_token(format!("hand/{prefix}/gateway"))
+            .declare_token(keys::gateway_token(prefix))
             .wait()
             .map_err(|e| anyhow!("cannot declare the gateway's liveliness token: {e}"))?;
         Ok(ZenohOut {
@@ -169,7 +97,7 @@ impl ZenohOut {
         f.tokens.clear();
         for (bit, process) in alive::NAMES {
             if mask & bit != 0 {
-                let key = format!("hand/{}/{}/alive/{process}", self.prefix, f.name);
+                let key = keys::process_token(&self.prefix, &f.name, process);
                 let t = self
                     .session
                     .liveliness()
@@ -189,7 +117,7 @@ impl ZenohOut {
         };
         let i = stream_index(row.stream());
         if f.publishers[i].is_none() {
-            let key = stream_key(&self.prefix, &f.name, row.stream());
+            let key = keys::stream_key(&self.prefix, &f.name, row.stream());
             let encoding = match self.json {
                 true => Encoding::APPLICATION_JSON,
                 false => Encoding::APPLICATION_OCTET_STREAM,
@@ -221,7 +149,7 @@ impl ZenohOut {
 
     /// Put the gateway's counts (JSON) on `hand/<prefix>/gateway/status`.
     pub fn status(&mut self, status: &serde_json::Value) -> Result<()> {
-        let key = format!("hand/{}/gateway/status", self.prefix);
+        let key = keys::gateway_status(&self.prefix);
         self.session
             .put(key.clone(), status.to_string())
             .encoding(Encoding::APPLICATION_JSON)

@@ -1,24 +1,21 @@
-//! `hand gateway --prefix P [--zenoh CONFIG] [--ros2] [--rate HZ]`: republish a running set's
-//! streams beyond the box, decimated, without ever being in its control path. One thread
+//! `hand-gateway --prefix P [--zenoh CONFIG] [--ros2] [--rate HZ]` (or `hand gateway …`):
+//! republish a running set's streams beyond the box, decimated, without ever being in its control path. One thread
 //! drains the set's shared memory into a bounded ring ([`tap`]); another puts what it takes on
 //! Zenoh ([`zenoh_out`]) and, with `--ros2`, on ROS 2 topics ([`ros_out`]). The gateway only
 //! publishes: it accepts nothing from the network and writes nothing into the set.
 
-pub mod decimate;
-pub mod ros_out;
-pub mod tap;
-pub mod wire;
-pub mod zenoh_out;
+mod decimate;
+mod ros_out;
+mod tap;
+mod zenoh_out;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context};
 use clap::Args;
-
-use crate::base::failure::{runtime, usage, Failure};
+use shared::process::ProcError;
 use tap::{Counts, Item, Taps};
 
 #[derive(Debug, Args)]
@@ -32,7 +29,7 @@ pub struct GatewayArgs {
     #[arg(long, conflicts_with = "listen")]
     pub zenoh: Option<PathBuf>,
     /// Where the default configuration listens (a Zenoh endpoint, PROTOCOL/HOST:PORT).
-    #[arg(long, default_value = zenoh_out::DEFAULT_LISTEN)]
+    #[arg(long, default_value = record::keys::DEFAULT_LISTEN)]
     pub listen: String,
     /// Also publish ROS 2 topics (JointState per finger, diagnostics) through DDS.
     #[arg(long)]
@@ -51,40 +48,48 @@ pub struct GatewayArgs {
 /// Kept samples waiting for the network side.
 const RING: usize = 4096;
 
-fn check(args: &GatewayArgs) -> Result<(), Failure> {
+fn check(args: &GatewayArgs) -> Result<(), ProcError> {
     let origin = Path::new("the command line");
-    shared::config::check_name(origin, "--prefix", &args.prefix).map_err(usage)?;
+    shared::config::check_name(origin, "--prefix", &args.prefix)?;
+    let usage = |m: String| Err(ProcError::Usage(m));
     if args.rate > 10_000 {
-        return Err(usage(anyhow!(
+        return usage(format!(
             "--rate must be 0 (every sample) to 10000 Hz, got {}",
             args.rate
-        )));
+        ));
     }
     if args.ros2_domain > 232 {
-        return Err(usage(anyhow!(
+        return usage(format!(
             "--ros2-domain must be 0 to 232, got {}",
             args.ros2_domain
-        )));
+        ));
     }
     if let Some(p) = &args.zenoh {
         if !p.is_file() {
-            return Err(usage(anyhow!(
+            return usage(format!(
                 "--zenoh {}: no such file (a Zenoh JSON5 configuration)",
                 p.display()
-            )));
+            ));
         }
     }
     Ok(())
 }
 
-pub fn gateway(args: GatewayArgs) -> Result<(), Failure> {
-    check(&args)?;
-    let (config, warning) =
-        zenoh_out::gateway_config(args.zenoh.as_deref(), &args.listen).map_err(usage)?;
+/// A run-time failure with its causes.
+fn runtime(e: anyhow::Error) -> ProcError {
+    ProcError::Runtime(format!("{e:#}"))
+}
+
+/// Republish until `stop` is set (SIGINT, SIGTERM) or the publishing side fails; tells systemd
+/// it is ready once both sides are open, and prints a line at the start and the counts at the
+/// end.
+pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<(), ProcError> {
+    check(args)?;
+    let (config, warning) = record::keys::gateway_config(args.zenoh.as_deref(), &args.listen)
+        .map_err(|e| ProcError::Usage(format!("{e:#}")))?;
     if let Some(w) = warning {
         tracing::warn!("{w}");
     }
-    crate::base::signal::polled()?;
     let zenoh =
         zenoh_out::ZenohOut::open(config, &args.prefix, args.rate, args.json).map_err(runtime)?;
     let ros = match args.ros2 {
@@ -101,38 +106,48 @@ pub fn gateway(args: GatewayArgs) -> Result<(), Failure> {
         if ros.is_some() { " and ROS 2" } else { "" }
     );
     let (mut tx, rx) = rtrb::RingBuffer::<Item>::new(RING);
-    let stop = Arc::new(AtomicBool::new(false));
+    let done = Arc::new(AtomicBool::new(false));
     let publisher = {
-        let stop = stop.clone();
+        let done = done.clone();
         std::thread::Builder::new()
             .name("gateway-out".into())
-            .spawn(move || publish(rx, zenoh, ros, &stop))
-            .context("starting the gateway's publishing thread")
-            .map_err(runtime)?
+            .spawn(move || publish(rx, zenoh, ros, &done))
+            .map_err(|e| ProcError::Runtime(format!("starting the publishing thread: {e}")))?
     };
-    let mut last_counts = Instant::now();
-    let drained = loop {
-        if crate::base::signal::interrupted() || publisher.is_finished() {
-            break Ok(());
-        }
-        if let Err(e) = taps.poll(&mut |item| tx.push(item).is_ok()) {
-            break Err(e);
-        }
-        if last_counts.elapsed() >= Duration::from_secs(1) {
-            last_counts = Instant::now();
-            let _ = tx.push(Item::Counts(taps.counts));
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    };
+    shared::process::sd::ready("hand-gateway");
+    let drained = drain(&mut taps, &mut tx, stop, &publisher);
     let _ = tx.push(Item::Counts(taps.counts));
-    stop.store(true, Ordering::Release);
+    done.store(true, Ordering::Release);
     let out = publisher
         .join()
-        .map_err(|_| runtime(anyhow!("the gateway's publishing thread panicked")))?;
+        .map_err(|_| ProcError::Runtime("the gateway's publishing thread panicked".into()))?;
     let (zenoh_n, ros_n) = out.map_err(runtime)?;
     drained.map_err(runtime)?;
     summary(&taps.counts, zenoh_n, ros_n);
     Ok(())
+}
+
+/// The shared-memory side's loop: drain the set every millisecond into the ring, with the
+/// counts once a second, until told to stop or the publishing side has ended.
+fn drain(
+    taps: &mut Taps,
+    tx: &mut rtrb::Producer<Item>,
+    stop: &AtomicBool,
+    publisher: &std::thread::JoinHandle<anyhow::Result<(u64, u64)>>,
+) -> anyhow::Result<()> {
+    let mut last_counts = Instant::now();
+    loop {
+        if stop.load(Ordering::SeqCst) || publisher.is_finished() {
+            return Ok(());
+        }
+        taps.poll(&mut |item| tx.push(item).is_ok())?;
+        if last_counts.elapsed() >= Duration::from_secs(1) {
+            last_counts = Instant::now();
+            let _ = tx.push(Item::Counts(taps.counts));
+        }
+        shared::process::sd::beat();
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 fn rate_text(rate: u32) -> String {

@@ -1,0 +1,3 @@
+//! One file per subcommand, holding only its argument handling (the top of `hand`'s layers).
+
+pub mod gateway;
