@@ -13,11 +13,20 @@ struct Args {
     log: process_cli::LogArgs,
 }
 
+/// The exit code of a gateway stopped by SIGINT or SIGTERM, as a shell reports a command
+/// Ctrl-C ended (its systemd unit counts it a success: `SuccessExitStatus=130`).
+const STOPPED: i32 = 130;
+
 fn main() {
     let args = Args::parse();
-    std::process::exit(process_cli::run_named(
-        "hand-gateway",
-        args.log.verbosity(),
-        |stop| gateway::run(&args.gateway, stop),
-    ));
+    let mut stopped = false;
+    let code = process_cli::run_named("hand-gateway", args.log.verbosity(), |stop| {
+        let outcome = gateway::run(&args.gateway, stop);
+        stopped = stop.load(std::sync::atomic::Ordering::SeqCst);
+        outcome
+    });
+    std::process::exit(match (code, stopped) {
+        (0, true) => STOPPED,
+        _ => code,
+    });
 }

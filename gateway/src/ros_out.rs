@@ -98,12 +98,14 @@ struct Finger {
     misses_reported: u64,
 }
 
+/// Fields drop in their order: the publishers before the node, the node before the DDS context
+/// (a writer removed after its participant is gone is an error line of the DDS stack's).
 pub struct RosOut {
-    _context: Context,
-    node: Node,
-    prefix: String,
     fingers: Vec<Option<Finger>>,
     diagnostics: Publisher<DiagnosticArray>,
+    node: Node,
+    _context: Context,
+    prefix: String,
     last_diagnostics: Instant,
     /// Messages published, and publishes that failed.
     pub published: u64,
@@ -116,6 +118,10 @@ fn qos() -> QosProfile {
 
 impl RosOut {
     pub fn open(prefix: &str, domain: u16) -> Result<Self> {
+        tracing::debug!(
+            "ROS 2: the message types of {} (what ros2-client was built for)",
+            ros2_client::COMPILED_ROS_DISTRO
+        );
         let context = Context::with_options(ContextOptions::new().domain_id(domain))
             .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
         let node_name = NodeName::new("/hand", &format!("gateway_{}", ros_token(prefix)))

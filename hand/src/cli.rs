@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
-use crate::base::failure::{runtime, usage, Failure};
+use crate::base::failure::{runtime, Failure};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -47,25 +47,25 @@ pub enum Command {
     Config(ConfigWhat),
     /// Simulate a finger: reference, controller and plant (default: the thesis' thumb tracking
     /// sin t with the `preview` variant).
-    Sim(crate::sim_cmd::SimArgs),
+    Sim(crate::cmd::sim::SimArgs),
     /// Drive servos: reference-gen, controller and servo-bridge on a serial board (or
     /// `--emulated-board`), realtime, recorded like `hand sim`.
-    Run(crate::run_cmd::RunArgs),
+    Run(crate::cmd::run::RunArgs),
     /// Set one servo channel to a pulse, or sweep it, for calibration by hand.
-    Servo(crate::run_cmd::ServoArgs),
+    Servo(crate::cmd::servo::ServoArgs),
     /// Fit a feedback servo's calibration line: sweep the channel, read its input, print its
     /// `[[servo.channels]]` entry with `feedback = { input, at_min, at_max }`.
-    Calibrate(crate::calibrate::CalibrateArgs),
+    Calibrate(crate::cmd::calibrate::CalibrateArgs),
     /// Identify a finger's dynamics from a recorded run (an excitation): masses, inertias,
     /// friction; write them as a configuration.
-    Identify(crate::identify::cmd::IdentifyArgs),
+    Identify(crate::cmd::identify::IdentifyArgs),
     /// An emulated servo board on a pseudo-terminal (for trying and testing the bridge).
-    EmulateBoard(crate::emulated::EmulateArgs),
+    EmulateBoard(crate::cmd::emulate_board::EmulateArgs),
     /// A long realtime run reported as a soak: memory of every process, samples lost,
     /// deadline misses (`soak.json`).
-    Soak(crate::soak::SoakArgs),
+    Soak(crate::cmd::soak::SoakArgs),
     /// Record a set that something else started (systemd, a shell) until it stops or Ctrl-C.
-    Record(crate::record_cmd::RecordArgs),
+    Record(crate::cmd::record::RecordArgs),
     /// Republish a running set beyond the box, decimated: Zenoh (binary or JSON samples,
     /// liveliness) and, with --ros2, ROS 2 JointState and diagnostics. Publishes only.
     ///
@@ -79,7 +79,7 @@ pub enum Command {
     },
     /// Install the six binaries and the deployment kit (systemd units, logind drop-in, limits,
     /// udev rule) on this machine.
-    Install(crate::install::InstallArgs),
+    Install(crate::cmd::install::InstallArgs),
     /// Every controller variant on the same case, in-process: one table, JSON, CSV and
     /// overlaid figures; `--robustness` adds a table of errors on a set of wrong plants.
     Compare(crate::compare::CompareArgs),
@@ -126,105 +126,23 @@ pub fn main() -> i32 {
 
 pub fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
-        Command::Validate { config } => {
-            let hand = shared::config::load_hand(&config).map_err(usage)?;
-            println!("{}: valid", config.display());
-            for w in &hand.warnings {
-                eprintln!("hand: warning: {}: {w}", config.display());
-            }
-            for cfg in &hand.fingers {
-                println!("{}", crate::report::describe_config(cfg));
-            }
-            Ok(())
-        }
-        Command::Config(ConfigWhat::Schema) => {
-            let schema = shared::config::schema();
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&schema).map_err(runtime)?
-            );
-            Ok(())
-        }
-        Command::Config(ConfigWhat::Show { config }) => {
-            let hand = shared::config::load_hand(&config).map_err(usage)?;
-            print!("{}", toml::to_string_pretty(&hand.source).map_err(runtime)?);
-            Ok(())
-        }
-        Command::Sim(args) => crate::sim_cmd::sim(args),
-        Command::Soak(args) => crate::soak::soak(args),
-        Command::Record(args) => crate::record_cmd::record(args),
+        Command::Validate { config } => crate::cmd::validate::validate(&config),
+        Command::Config(ConfigWhat::Schema) => crate::cmd::config::schema(),
+        Command::Config(ConfigWhat::Show { config }) => crate::cmd::config::show(&config),
+        Command::Sim(args) => crate::cmd::sim::sim(args),
+        Command::Soak(args) => crate::cmd::soak::soak(args),
+        Command::Record(args) => crate::cmd::record::record(args),
         Command::Gateway { args } => crate::cmd::gateway::gateway(args, cli.verbose, cli.quiet),
-        Command::Install(args) => crate::install::install(&args),
+        Command::Install(args) => crate::cmd::install::install(&args),
         Command::Compare(args) => crate::compare::compare(&args),
-        Command::Bench(b) => match b.what {
-            crate::bench::BenchWhat::Ipc(a) => {
-                crate::bench::ipc::check(&a).map_err(usage)?;
-                let report = crate::bench::ipc::run(&a).map_err(runtime)?;
-                print!("{}", report.table());
-                crate::bench::write_json(&a.json, &report)
-            }
-            crate::bench::BenchWhat::Loop(a) => {
-                let report = crate::bench::chain::run(&a)?;
-                crate::bench::write_json(&a.json, &report)
-            }
-            crate::bench::BenchWhat::Step(a) => {
-                let report = crate::bench::step::run(&a)?;
-                crate::bench::write_json(&a.json, &report)
-            }
-            crate::bench::BenchWhat::Scale(a) => {
-                let report = crate::bench::scale::run(&a)?;
-                crate::bench::write_json(&a.json, &report)
-            }
-        },
+        Command::Bench(b) => crate::cmd::bench::bench(b),
         Command::BenchPeer(a) => crate::bench::peer::run(&a).map_err(runtime),
-        Command::Plot { run_dir } => plot(&run_dir),
-        Command::Monitor(a) => {
-            // Without a terminal there is nothing to draw on: bad usage, not a failure.
-            if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
-                return Err(usage(anyhow::anyhow!(
-                    "hand monitor draws on a terminal; standard output is not one (run it in a terminal or over ssh -t)"
-                )));
-            }
-            crate::monitor::run(&a).map_err(runtime)
-        }
-        Command::Run(a) => crate::run_cmd::run(a),
-        Command::Servo(a) => crate::run_cmd::servo(a),
-        Command::Calibrate(a) => crate::calibrate::calibrate(a),
-        Command::Identify(a) => crate::identify::cmd::identify(a),
-        Command::EmulateBoard(a) => crate::emulated::emulate(a),
+        Command::Plot { run_dir } => crate::cmd::plot::plot(&run_dir),
+        Command::Monitor(a) => crate::cmd::monitor::monitor(&a),
+        Command::Run(a) => crate::cmd::run::run(a),
+        Command::Servo(a) => crate::cmd::servo::servo(a),
+        Command::Calibrate(a) => crate::cmd::calibrate::calibrate(a),
+        Command::Identify(a) => crate::cmd::identify::identify(a),
+        Command::EmulateBoard(a) => crate::cmd::emulate_board::emulate(a),
     }
-}
-
-/// `hand plot DIR`: the figures of a finger's run, or of every finger of a hand's run (with
-/// the fingertip paths).
-fn plot(run_dir: &std::path::Path) -> Result<(), Failure> {
-    if run_dir.join("trajectory.csv").exists() {
-        for p in crate::plot::plot_run(run_dir).map_err(runtime)? {
-            println!("wrote {}", p.display());
-        }
-        return Ok(());
-    }
-    let cfg = run_dir.join("config.toml");
-    let hand = cfg
-        .exists()
-        .then(|| shared::config::load_hand(&cfg))
-        .and_then(Result::ok)
-        .filter(|h| h.fingers.len() > 1)
-        .ok_or_else(|| {
-            usage(anyhow::anyhow!(
-                "{} is not a run directory (no trajectory.csv, nor a hand's config.toml)",
-                run_dir.display()
-            ))
-        })?;
-    let mut dirs = Vec::new();
-    for f in &hand.fingers {
-        let dir = crate::set_run::finger_dir(&hand, f, run_dir);
-        for p in crate::plot::plot_run(&dir).map_err(runtime)? {
-            println!("wrote {}", p.display());
-        }
-        dirs.push(dir);
-    }
-    let p = crate::plot::fingertips(run_dir, &hand.name, &hand.fingers, &dirs).map_err(runtime)?;
-    println!("wrote {}", p.display());
-    Ok(())
 }

@@ -19,24 +19,35 @@ fn graph(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
                 continue;
             }
             let rel = p.strip_prefix(src).unwrap();
-            let top = rel
-                .components()
-                .next()
-                .unwrap()
-                .as_os_str()
-                .to_string_lossy();
-            let top = top.trim_end_matches(".rs").to_string();
+            let mut parts = rel.components().map(|c| {
+                c.as_os_str()
+                    .to_string_lossy()
+                    .trim_end_matches(".rs")
+                    .to_string()
+            });
+            let first = parts.next().unwrap();
+            // A command is a node of its own: `cmd::sim` for cmd/sim.rs or cmd/sim/….
+            let top = match (first.as_str(), parts.next()) {
+                ("cmd", Some(n)) if n != "mod" => format!("cmd::{n}"),
+                _ => first,
+            };
             if top == "lib" || top == "main" {
                 continue;
             }
             let text = std::fs::read_to_string(&p).unwrap();
             let code = text.split("#[cfg(test)]\nmod tests").next().unwrap();
             let deps = g.entry(top.clone()).or_default();
-            for (i, _) in code.match_indices("crate::") {
-                let name: String = code[i + 7..]
+            let word = |at: usize| -> String {
+                code[at..]
                     .chars()
                     .take_while(|c| c.is_ascii_lowercase() || *c == '_' || c.is_ascii_digit())
-                    .collect();
+                    .collect()
+            };
+            for (i, _) in code.match_indices("crate::") {
+                let mut name = word(i + 7);
+                if name == "cmd" && code[i + 10..].starts_with("::") {
+                    name = format!("cmd::{}", word(i + 12));
+                }
                 if !name.is_empty() && name != top {
                     deps.insert(name);
                 }
@@ -108,26 +119,15 @@ fn the_modules_of_hand_form_no_cycle() {
     if let Some(c) = cycle(&g) {
         panic!("a cycle of modules: {}", c.join(" → "));
     }
-    // No command imports another (`emulated` and `monitor` are also what other modules use:
-    // the emulated board, the views; `cmd/` holds one file per command).
-    let commands = [
-        "sim_cmd",
-        "run_cmd",
-        "record_cmd",
-        "soak",
-        "bench",
-        "compare",
-        "identify",
-        "calibrate",
-        "install",
-        "cmd",
-    ];
-    for c in commands {
-        let named: Vec<&String> = g[c]
-            .iter()
-            .filter(|d| commands.contains(&d.as_str()))
-            .collect();
-        assert!(named.is_empty(), "the command {c} imports {named:?}");
+    // No command imports another, and nothing but `cli` imports a command: `cmd/` is the top.
+    let commands: Vec<&String> = g.keys().filter(|m| m.starts_with("cmd::")).collect();
+    assert!(commands.len() >= 15, "{} commands in cmd/", commands.len());
+    for (m, deps) in &g {
+        let named: Vec<&String> = deps.iter().filter(|d| d.starts_with("cmd")).collect();
+        assert!(
+            named.is_empty() || m == "cli" || m == "cmd",
+            "{m} imports {named:?}"
+        );
     }
     // The bottom layer stands on nothing of hand's.
     assert!(g["base"].is_empty(), "base uses {:?}", g["base"]);

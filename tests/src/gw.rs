@@ -42,8 +42,11 @@ impl Drop for Running {
     }
 }
 
+/// What starts a line of the gateway's standard error on the receiver of [`gateway`].
+pub const STDERR: &str = "[stderr] ";
+
 /// `hand gateway` started with `args`, once it says it republishes; its lines come on the
-/// receiver.
+/// receiver (those of its standard error tagged [`STDERR`]).
 pub fn gateway(args: &[&str]) -> (Running, mpsc::Receiver<String>) {
     let mut child = Command::new(bin("hand"))
         .arg("gateway")
@@ -53,27 +56,35 @@ pub fn gateway(args: &[&str]) -> (Running, mpsc::Receiver<String>) {
         .spawn()
         .unwrap();
     let (tx, rx) = mpsc::channel();
-    for out in [
-        Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
-        Box::new(child.stderr.take().unwrap()),
+    for (out, tag) in [
+        (
+            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+            "",
+        ),
+        (Box::new(child.stderr.take().unwrap()), STDERR),
     ] {
         let tx = tx.clone();
         std::thread::spawn(move || {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
+                let _ = tx.send(format!("{tag}{line}"));
             }
         });
     }
     let start = Instant::now();
+    // The lines before it started are passed on after it (a test counts or reads them all).
+    let mut early = Vec::new();
     loop {
         match rx.recv_timeout(Duration::from_secs(1)) {
             Ok(l) if l.contains("republishing") => break,
-            Ok(_) => {}
+            Ok(l) => early.push(l),
             Err(_) => assert!(
                 start.elapsed() < Duration::from_secs(30) && child.try_wait().unwrap().is_none(),
                 "the gateway did not start"
             ),
         }
+    }
+    for l in early {
+        let _ = tx.send(l);
     }
     (Running(child), rx)
 }
@@ -85,7 +96,8 @@ pub fn stop(mut child: Running, rx: &mpsc::Receiver<String>) -> (bool, String) {
     let status = child.0.wait().unwrap();
     std::thread::sleep(Duration::from_millis(100));
     (
-        status.success(),
+        // Stopped by its signal, the gateway exits 130 like any command Ctrl-C ends.
+        status.code() == Some(130),
         rx.try_iter().collect::<Vec<_>>().join("\n"),
     )
 }

@@ -29,8 +29,13 @@ pub fn bin(name: &str) -> PathBuf {
     BUILT.call_once(|| {
         let release = dir.file_name().is_some_and(|p| p == "release");
         let mut cmd = Command::new(env!("CARGO"));
-        cmd.current_dir(root())
-            .args(["build", "--bins", "--workspace"]);
+        cmd.current_dir(root()).args([
+            "build",
+            "--bins",
+            "--workspace",
+            "--features",
+            "hand/zenoh",
+        ]);
         // The variables cargo sets for a test (its package's name and directory, …) would reach
         // build scripts that rerun when they change (ring's), rebuilding half the tree on every
         // test executable: the build sees the environment a shell's `cargo` would.

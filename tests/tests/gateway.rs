@@ -311,7 +311,18 @@ fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert!(run.wait().unwrap().success());
-    let (_, gw_log) = stop(gw, &gw_lines);
+    let (gw_ok, gw_log) = stop(gw, &gw_lines);
+    assert!(gw_ok, "the gateway did not exit 130 on SIGINT: {gw_log}");
+    // Quiet at the default level: the DDS and Zenoh libraries' own lines stay below warnings.
+    let stderr: Vec<&str> = gw_log
+        .lines()
+        .filter(|l| l.starts_with(hand_tests::gw::STDERR))
+        .collect();
+    assert!(
+        stderr.len() <= 3,
+        "{} lines on the gateway's standard error: {stderr:#?}",
+        stderr.len()
+    );
     assert!(
         got_actual.len() >= 50 && got_desired.len() >= 50,
         "{} actual and {} desired JointState messages ({gw_log})",

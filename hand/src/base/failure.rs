@@ -37,7 +37,7 @@ impl fmt::Display for Failure {
 /// Mark an error as a usage/configuration error.
 /// What `--zenoh` says in a `hand` built without its viewers over Zenoh.
 #[cfg(not(feature = "zenoh"))]
-pub const WITHOUT_ZENOH: &str = "this hand was built without Zenoh (feature `zenoh`, on by default): rebuild it with `cargo build --release -p hand`";
+pub const WITHOUT_ZENOH: &str = "this hand was built without its Zenoh viewers (feature `zenoh`): rebuild it with `cargo build --release --features hand/zenoh`";
 
 pub fn usage<E: Into<anyhow::Error>>(e: E) -> Failure {
     Failure::Usage(e.into())

@@ -95,7 +95,8 @@ impl Beside {
             .chain(self.lines.try_iter())
             .find(|l| l.contains("done:"))
             .unwrap_or_default();
-        if !status.success() {
+        // 130: ended by the SIGINT, as asked.
+        if status.code() != Some(130) {
             return Err(anyhow!("hand-gateway failed ({status}): {done}"));
         }
         Ok(done)

@@ -23,13 +23,16 @@ pub fn verbosity(verbose: u8, quiet: bool) -> i8 {
     }
 }
 
-/// The default filter of a verbosity (the Zenoh engine of `hand gateway` and the remote
-/// views one step quieter: its session lines are not ours).
+/// The default filter of a verbosity: the libraries of the gateway and the remote views (the
+/// Zenoh engine, the DDS stack and its ROS 2 layer) one step quieter, their session lines not
+/// being ours (`-v` shows their info, `-vv` everything). Two of their warnings are not a
+/// user's to act on and show from `-v` only: the DDS stack's for every datagram over 1500
+/// bytes, and ros2-client's for a `ROS_DISTRO` not set (a mismatch is an error, always shown).
 fn level(verbosity: i8) -> &'static str {
     match verbosity {
-        ..=-1 => "warn",
-        0 => "info,zenoh=warn",
-        1 => "debug,zenoh=info",
+        ..=-1 => "warn,rustdds::network::udp_sender=error,ros2_client::distributions=error",
+        0 => "info,zenoh=warn,rustdds=warn,ros2_client=warn,rustdds::network::udp_sender=error,ros2_client::distributions=error",
+        1 => "debug,zenoh=info,rustdds=info,ros2_client=info",
         _ => "trace",
     }
 }

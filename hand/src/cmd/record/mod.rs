@@ -107,7 +107,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     crate::base::signal::polled()?;
     let joints = first_state(&bus, args.wait)?;
     let name = format!("record-{}", args.prefix);
-    let out = crate::record_cmd::out_dir(&args, &name)?;
+    let out = crate::cmd::record::out_dir(&args, &name)?;
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
     let mut recorder = Recorder::attach(&bus, &out, joints).map_err(runtime)?;

@@ -10,9 +10,9 @@ use clap::Args;
 use shared::config::{self, Config};
 use shared::model::Link;
 
-use super::fit::{self, Samples};
-use super::regressor::{self, PER_LINK, UNITS};
 use crate::base::failure::{runtime, usage, Failure};
+use crate::identify::fit::{self, Samples};
+use crate::identify::regressor::{self, PER_LINK, UNITS};
 
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {

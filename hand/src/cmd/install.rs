@@ -37,39 +37,39 @@ pub const BINARIES: [&str; 6] = [
 const KIT: [(&str, &str); 9] = [
     (
         "systemd/system/hand-reference-gen@.service",
-        include_str!("../../deploy/systemd/hand-reference-gen@.service"),
+        include_str!("../../../deploy/systemd/hand-reference-gen@.service"),
     ),
     (
         "systemd/system/hand-controller@.service",
-        include_str!("../../deploy/systemd/hand-controller@.service"),
+        include_str!("../../../deploy/systemd/hand-controller@.service"),
     ),
     (
         "systemd/system/hand-plant-sim@.service",
-        include_str!("../../deploy/systemd/hand-plant-sim@.service"),
+        include_str!("../../../deploy/systemd/hand-plant-sim@.service"),
     ),
     (
         "systemd/system/hand-servo-bridge@.service",
-        include_str!("../../deploy/systemd/hand-servo-bridge@.service"),
+        include_str!("../../../deploy/systemd/hand-servo-bridge@.service"),
     ),
     (
         "systemd/system/hand-gateway@.service",
-        include_str!("../../deploy/systemd/hand-gateway@.service"),
+        include_str!("../../../deploy/systemd/hand-gateway@.service"),
     ),
     (
         "systemd/system/hand@.target",
-        include_str!("../../deploy/systemd/hand@.target"),
+        include_str!("../../../deploy/systemd/hand@.target"),
     ),
     (
         "systemd/logind.conf.d/10-hand-keep-ipc.conf",
-        include_str!("../../deploy/logind/10-hand-keep-ipc.conf"),
+        include_str!("../../../deploy/logind/10-hand-keep-ipc.conf"),
     ),
     (
         "security/limits.d/90-hand.conf",
-        include_str!("../../deploy/limits.d/90-hand.conf"),
+        include_str!("../../../deploy/limits.d/90-hand.conf"),
     ),
     (
         "udev/rules.d/99-hand-maestro.rules",
-        include_str!("../../deploy/udev/99-hand-maestro.rules"),
+        include_str!("../../../deploy/udev/99-hand-maestro.rules"),
     ),
 ];
 

@@ -12,7 +12,7 @@ use shared::ipc::Bus;
 
 use crate::base::failure::{runtime, usage, Failure};
 use crate::base::signal::interrupted;
-use crate::record_cmd::RecordArgs;
+use crate::cmd::record::RecordArgs;
 use crate::recorder::Recorder;
 use crate::remote::{RemoteSample, RemoteSet};
 use crate::report::RemoteInfo;
@@ -64,7 +64,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     let (joints, pending) = first(&mut set, args.wait, &what)?;
     let rate = pending.first().map_or(0, |s| s.head.rate_hz);
     let name = format!("record-{}", args.prefix);
-    let out = crate::record_cmd::out_dir(&args, &name)?;
+    let out = crate::cmd::record::out_dir(&args, &name)?;
     let bus = Bus::passive(&args.prefix, &args.finger);
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
@@ -95,7 +95,7 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
             set.rejected
         );
     }
-    crate::record_cmd::conclude(&out, &report, stopped)
+    crate::cmd::record::conclude(&out, &report, stopped)
 }
 
 /// Record until Ctrl-C (true), or until the finger's processes or the gateway have been gone
