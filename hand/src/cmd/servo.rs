@@ -40,7 +40,8 @@ pub struct ServoArgs {
 }
 
 /// `hand servo`: one pulse, or a slow sweep, for calibrating a channel by hand.
-pub fn servo(a: ServoArgs) -> Result<(), Failure> {
+/// The options' ranges, against the board's channels, inputs and rates.
+fn check(a: &ServoArgs) -> Result<(), Failure> {
     if !(a.min.is_finite() && a.max.is_finite() && 0.0 <= a.min && a.min < a.max && a.max <= 4095.0)
     {
         return Err(usage(anyhow!(
@@ -70,6 +71,11 @@ pub fn servo(a: ServoArgs) -> Result<(), Failure> {
             a.board
         )));
     }
+    Ok(())
+}
+
+pub fn servo(a: ServoArgs) -> Result<(), Failure> {
+    check(&a)?;
     let mut b = Board::open(a.board, &a.port, a.baud)
         .map_err(|e| usage(anyhow!("cannot open serial port {}: {e}", a.port)))?;
     if let Ok(Some(errs)) = b.errors() {

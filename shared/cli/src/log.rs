@@ -143,9 +143,13 @@ mod tests {
 
     #[test]
     fn verbosity_levels() {
-        assert_eq!(level(verbosity(0, true)), "warn");
-        assert_eq!(level(verbosity(0, false)), "info,zenoh=warn");
-        assert_eq!(level(verbosity(1, false)), "debug,zenoh=info");
+        assert!(level(verbosity(0, true)).starts_with("warn,"));
+        assert!(level(verbosity(0, false)).starts_with("info,zenoh=warn,rustdds=warn,"));
+        assert!(level(verbosity(1, false)).starts_with("debug,zenoh=info,rustdds=info,"));
         assert_eq!(level(verbosity(5, false)), "trace");
+        // Every directive parses.
+        for v in [-1, 0, 1, 2] {
+            EnvFilter::try_new(level(v)).unwrap();
+        }
     }
 }
