@@ -8,6 +8,7 @@ use crate::latency::Stage;
 use crate::run_files::{StreamFiles, Written};
 use anyhow::Result;
 use record::inlets::Inlets;
+use record::rows::stream_index;
 use record::rows::{CmdRow, Record, RefRow, ServoRow, StateRow};
 use shared::config::Wake;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
@@ -62,8 +63,6 @@ pub struct RemoteCounts {
     /// Whether the set has a servo stream (a frame came).
     pub servo: bool,
 }
-
-pub use record::rows::stream_index;
 
 /// The producer end of the ring to the writer, with the samples it had to drop.
 struct Ring {
