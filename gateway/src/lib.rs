@@ -5,6 +5,7 @@
 //! publishes: it accepts nothing from the network and writes nothing into the set.
 
 mod decimate;
+pub mod ros_env;
 mod ros_out;
 mod tap;
 mod zenoh_out;
@@ -34,9 +35,16 @@ pub struct GatewayArgs {
     /// Also publish ROS 2 topics (JointState per finger, diagnostics) through DDS.
     #[arg(long)]
     pub ros2: bool,
-    /// ROS 2 domain id (0 to 232).
-    #[arg(long, default_value_t = 0)]
-    pub ros2_domain: u16,
+    /// ROS 2 domain id, 0 to 232 (default: `ROS_DOMAIN_ID`, else 0). DDS reaches the network,
+    /// so --ros2 runs only with `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` set (unset it is
+    /// LOCALHOST, which the DDS stack cannot keep to: refused, docs/gateway.md).
+    #[arg(long)]
+    pub ros2_domain: Option<u16>,
+    /// reliable (ROS 2's default profile: every reader matches, what a reliable one missed is
+    /// sent again) | sensor (its sensor-data profile: best effort, the least traffic, only
+    /// best-effort readers match).
+    #[arg(long, value_enum, default_value = "reliable")]
+    pub ros2_qos: ros_env::RosQos,
     /// Samples per second and stream, in the set's own time (0 for every sample), 0 to 10000.
     #[arg(long, default_value_t = 100)]
     pub rate: u32,
@@ -56,12 +64,6 @@ fn check(args: &GatewayArgs) -> Result<(), ProcError> {
         return usage(format!(
             "--rate must be 0 (every sample) to 10000 Hz, got {}",
             args.rate
-        ));
-    }
-    if args.ros2_domain > 232 {
-        return usage(format!(
-            "--ros2-domain must be 0 to 232, got {}",
-            args.ros2_domain
         ));
     }
     if let Some(p) = &args.zenoh {
@@ -90,11 +92,21 @@ pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     if let Some(w) = warning {
         tracing::warn!("{w}");
     }
+    let ros_settings = match args.ros2 {
+        true => Some(
+            ros_env::resolve(args.ros2_domain, args.ros2_qos, |k| std::env::var(k).ok())
+                .map_err(ProcError::Usage)?,
+        ),
+        false => None,
+    };
+    if let Some(s) = &ros_settings {
+        s.supported().map_err(ProcError::Usage)?;
+    }
     let zenoh =
         zenoh_out::ZenohOut::open(config, &args.prefix, args.rate, args.json).map_err(runtime)?;
-    let ros = match args.ros2 {
-        true => Some(ros_out::RosOut::open(&args.prefix, args.ros2_domain).map_err(runtime)?),
-        false => None,
+    let ros = match &ros_settings {
+        Some(s) => Some(ros_out::RosOut::open(&args.prefix, s).map_err(runtime)?),
+        None => None,
     };
     let mut taps = Taps::new(&args.prefix, args.rate).map_err(runtime)?;
     println!(
@@ -103,7 +115,10 @@ pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         rate_text(args.rate),
         args.prefix,
         zenoh.listen,
-        if ros.is_some() { " and ROS 2" } else { "" }
+        match &ros_settings {
+            Some(s) => format!(" and ROS 2 ({})", s.describe()),
+            None => String::new(),
+        }
     );
     let (mut tx, rx) = rtrb::RingBuffer::<Item>::new(RING);
     let done = Arc::new(AtomicBool::new(false));
@@ -150,6 +165,16 @@ fn drain(
     }
 }
 
+/// CLOCK_REALTIME − CLOCK_MONOTONIC (ns) now: a sample's monotonic stamp (`published_ns`) plus
+/// this is its wall-clock time (ns since the Unix epoch). Taken once at the start; the status
+/// message carries it, and the ROS 2 headers are stamped with it.
+pub(crate) fn wall_anchor_ns() -> i64 {
+    let wall = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64);
+    wall - shared::clock::monotonic_ns() as i64
+}
+
 fn rate_text(rate: u32) -> String {
     match rate {
         0 => "every sample".into(),
@@ -173,6 +198,7 @@ fn publish(
     stop: &AtomicBool,
 ) -> anyhow::Result<(u64, u64)> {
     let mut dropped = 0;
+    let anchor = wall_anchor_ns();
     loop {
         let mut took = false;
         while let Ok(item) = rx.pop() {
@@ -204,6 +230,7 @@ fn publish(
                         "zenoh_messages": zenoh.published,
                         "zenoh_failed": zenoh.failed,
                         "ros2_messages": ros.as_ref().map_or(0, |r| r.published),
+                        "wall_clock_minus_monotonic_ns": anchor,
                     });
                     zenoh.status(&status)?;
                 }

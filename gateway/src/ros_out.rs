@@ -1,7 +1,9 @@
 //! The gateway's ROS 2 side (DDS through `ros2-client`, no ROS installation): per finger
 //! `sensor_msgs/JointState` on `/hand/<prefix>/<finger>/joint_states/desired` (the reference:
 //! z, ż) and `/hand/<prefix>/<finger>/joint_states/actual` (the state: q, q̇, and the torques of
-//! the newest command as effort), joints named `<finger>_j<k>`; and once a second
+//! the newest command as effort), joints named `<finger>_j<k>`, `header.stamp` the sample's
+//! publication on the wall clock (CLOCK_MONOTONIC plus the offset to CLOCK_REALTIME taken once
+//! at the start) and `header.frame_id` its period, `k=<k>`; and once a second
 //! `diagnostic_msgs/DiagnosticArray` on `/diagnostics` with each finger's latency stages.
 //! Names are the set's with every character ROS does not allow turned into `_`. Publishers
 //! only: nothing is subscribed.
@@ -11,8 +13,7 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, Result};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    QosProfile,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
 };
 use serde::{Deserialize, Serialize};
 use shared::model::MAX_JOINTS;
@@ -106,34 +107,39 @@ pub struct RosOut {
     node: Node,
     _context: Context,
     prefix: String,
+    qos: QosProfile,
+    /// See [`crate::wall_anchor_ns`].
+    anchor_ns: i64,
     last_diagnostics: Instant,
     /// Messages published, and publishes that failed.
     pub published: u64,
     pub failed: u64,
 }
 
-fn qos() -> QosProfile {
-    QosProfile::publisher_default()
-}
-
 impl RosOut {
-    pub fn open(prefix: &str, domain: u16) -> Result<Self> {
+    pub fn open(prefix: &str, settings: &crate::ros_env::RosSettings) -> Result<Self> {
         tracing::debug!(
             "ROS 2: the message types of {} (what ros2-client was built for)",
             ros2_client::COMPILED_ROS_DISTRO
         );
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+        let domain = settings.domain;
+        let participant = settings
+            .participant()
+            .build()
+            .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
+        let context = Context::from_domain_participant(participant)
             .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
         let node_name = NodeName::new("/hand", &format!("gateway_{}", ros_token(prefix)))
             .map_err(|e| anyhow!("ROS 2 node name: {e:?}"))?;
         let mut node = context
             .new_node(node_name, NodeOptions::new())
             .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+        let qos = settings.qos.profile();
         let topic = node
             .create_topic(
                 &Name::new("/", "diagnostics").map_err(|e| anyhow!("{e:?}"))?,
                 MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
-                &qos(),
+                &qos,
             )
             .map_err(|e| anyhow!("cannot create /diagnostics: {e:?}"))?;
         let diagnostics = node
@@ -143,6 +149,8 @@ impl RosOut {
             _context: context,
             node,
             prefix: prefix.to_string(),
+            qos,
+            anchor_ns: crate::wall_anchor_ns(),
             fingers: Vec::new(),
             diagnostics,
             last_diagnostics: Instant::now(),
@@ -159,7 +167,7 @@ impl RosOut {
             .create_topic(
                 &name,
                 MessageTypeName::new("sensor_msgs", "JointState"),
-                &qos(),
+                &self.qos,
             )
             .map_err(|e| anyhow!("cannot create {ns}/{which}: {e:?}"))?;
         self.node
@@ -199,15 +207,16 @@ impl RosOut {
             return;
         };
         let names = || (1..=joints).map(|k| format!("{}_j{k}", f.name)).collect();
-        let header = || Header {
-            stamp: Time::now(),
-            frame_id: String::new(),
+        let anchor = self.anchor_ns;
+        let header = |k: u64, published_ns: u64| Header {
+            stamp: Time::from_nanos(anchor + published_ns as i64),
+            frame_id: format!("k={k}"),
         };
         let sent = match row {
             Record::Ref(r) => {
                 f.last_ref = Some(*r);
                 let m = JointState {
-                    header: header(),
+                    header: header(r.k, r.stamp.published_ns),
                     name: names(),
                     position: r.z[..joints].to_vec(),
                     velocity: r.zd[..joints].to_vec(),
@@ -218,7 +227,7 @@ impl RosOut {
             Record::State(s) => {
                 f.last_state = Some(*s);
                 let m = JointState {
-                    header: header(),
+                    header: header(s.s.k, s.stamp.published_ns),
                     name: names(),
                     position: s.s.q[..joints].to_vec(),
                     velocity: s.s.qd[..joints].to_vec(),

@@ -35,6 +35,10 @@ pub struct CompareArgs {
     /// Directory for the table and figures (default: runs/compare-<name>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
 }
 
 const DEFAULT_VARIANTS: [Variant; 5] = [
@@ -98,16 +102,17 @@ pub struct CompareReport {
 
 pub fn compare(args: &CompareArgs) -> Result<(), Failure> {
     let meta = crate::meta::BenchMeta::bench("compare", args);
-    let cfg = case(args)?;
+    let mut cfg = case(args)?;
+    // Every variant solves on the period's measured state, so that the step column is the
+    // whole solve of each (gains computed ahead would leave only the law to time).
+    cfg.prediction.schedule = config::Schedule::Measured;
     let variants = if args.variants.is_empty() {
         DEFAULT_VARIANTS.to_vec()
     } else {
         args.variants.clone()
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir(&format!("compare-{}", cfg.name)));
+    let name = format!("compare-{}", cfg.name);
+    let out = crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, &name)?;
     crate::base::run_dir::create(&out)?;
     let mut lines = Vec::new();
     let mut runs = Vec::new();
@@ -279,31 +284,35 @@ fn write_files(
         write_csv(&out.join("robustness.csv"), &report.robustness)?;
     }
     let deg = 180.0 / std::f64::consts::PI;
-    let series = |f: &dyn Fn(&Row, usize) -> f64| -> Vec<Vec<crate::plot::Series>> {
+    let series = |f: &dyn Fn(&Row, usize) -> f64| -> Vec<Vec<crate::plot::Line>> {
         (0..joints)
             .map(|j| {
                 runs.iter()
                     .enumerate()
                     .map(|(i, (name, rows))| {
                         let pts = rows.iter().map(|r| (r.t, f(r, j))).collect();
-                        (*name, pts, crate::plot::color(i))
+                        crate::plot::Line::solid(name, pts, crate::plot::color(i))
                     })
                     .collect()
             })
             .collect()
     };
     let title = format!("{}: every variant", report.case);
-    crate::plot::figure(
+    // |error| on a log axis: a diverging variant (the thesis' own to 190°) and one tracking to
+    // 1e-3° are both read off the same figure.
+    crate::plot::log_panels(
         &out.join("errors.png"),
-        &format!("{title}, tracking error"),
-        "z − q [deg]",
+        &format!("{title}, tracking error |z − q|"),
+        "|z − q| [deg]",
         &series(&|r, j| (r.z[j] - r.q[j]) * deg),
+        1e-6,
     )?;
     crate::plot::figure(
         &out.join("torques.png"),
         &format!("{title}, torque (period {period} s)"),
         "τ [N m]",
         &series(&|r, j| r.tau[j]),
+        &crate::plot::Layout::default(),
     )?;
     Ok(())
 }

@@ -70,7 +70,7 @@ impl Meta {
             variant: "unknown".into(),
             prefix: prefix.to_string(),
             finger: finger.to_string(),
-            reference: "unknown".into(),
+            reference: "external".into(),
             restart: "unknown".into(),
         })
     }

@@ -251,9 +251,43 @@ pub fn label(cfg: &Config) -> RunLabel<'_> {
     }
 }
 
-/// Write `summary.json`: the whole report.
+/// Write `summary.json`: the whole report; and `units.json`, the unit of every column of
+/// every CSV beside it.
 pub fn write_summary(out: &Path, report: &Report) -> Result<(), Failure> {
-    crate::base::run_dir::write_json(&out.join("summary.json"), report)
+    crate::base::run_dir::write_json(&out.join("summary.json"), report)?;
+    crate::base::run_dir::write_json(&out.join("units.json"), &csv_units(out))
+}
+
+/// `{ "<file>.csv": { "<column>": "<unit>", … }, … }` from each CSV's header line (a file
+/// that cannot be read is left out: the run's own error says why).
+pub fn csv_units(
+    dir: &Path,
+) -> std::collections::BTreeMap<String, serde_json::Map<String, serde_json::Value>> {
+    let mut all = std::collections::BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return all;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        if path.extension().is_none_or(|x| x != "csv") {
+            continue;
+        }
+        let Ok(f) = std::fs::File::open(&path) else {
+            continue;
+        };
+        let mut header = String::new();
+        if std::io::BufRead::read_line(&mut std::io::BufReader::new(f), &mut header).is_err() {
+            continue;
+        }
+        let columns = header
+            .trim_end()
+            .split(',')
+            .filter(|c| !c.is_empty())
+            .map(|c| (c.to_string(), record::columns::unit(c).into()))
+            .collect();
+        all.insert(e.file_name().to_string_lossy().into_owned(), columns);
+    }
+    all
 }
 
 /// One restart, as the report lists it.

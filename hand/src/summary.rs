@@ -42,6 +42,36 @@ pub struct Summary {
     /// steps that had such gains but solved again (state beyond the tolerances).
     pub ahead_used: usize,
     pub recomputed: usize,
+    /// The errors above are over t ≥ this (s) to the end: the start-up transient left out.
+    pub error_window_start_s: f64,
+    /// The unit of every number of this file whose name does not say it.
+    pub units: std::collections::BTreeMap<&'static str, &'static str>,
+}
+
+/// Where the error figures' window starts (s).
+pub const ERROR_WINDOW_START_S: f64 = 1.0;
+
+/// The units `summary.json` documents for its keys whose names carry none.
+pub fn units() -> std::collections::BTreeMap<&'static str, &'static str> {
+    [
+        ("max_closed_loop_real_part", "1/s"),
+        (
+            "max_riccati_residual",
+            "1 (relative to the equation's terms)",
+        ),
+        ("periods", "periods"),
+        ("cold_starts", "steps"),
+        ("ahead_used", "steps"),
+        ("recomputed", "steps"),
+        ("missing_periods", "periods"),
+        ("late_samples", "samples"),
+        ("recorder_dropped", "samples"),
+        ("failed_steps", "steps"),
+        ("latency", "µs (the _us keys), samples (count)"),
+        ("memory", "KiB (the _kib keys)"),
+    ]
+    .into_iter()
+    .collect()
 }
 
 /// What the run is, for the summary's header.
@@ -104,7 +134,7 @@ impl SummaryAcc {
 
     pub fn push(&mut self, r: &Row) {
         let deg = 180.0 / std::f64::consts::PI;
-        let late = r.t >= 1.0 - 1e-9;
+        let late = r.t >= ERROR_WINDOW_START_S - 1e-9;
         if late {
             self.late_count += 1;
         }
@@ -169,6 +199,8 @@ impl SummaryAcc {
             cold_starts: self.cold_starts,
             ahead_used: self.ahead_used,
             recomputed: self.recomputed,
+            error_window_start_s: ERROR_WINDOW_START_S,
+            units: units(),
         }
     }
 }

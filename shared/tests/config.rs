@@ -286,8 +286,27 @@ fn servo_channel_numbers_fit_the_board_and_appear_once() {
 
 #[test]
 fn wake_ups_and_the_spin_margin() {
+    // Unset: spin in lockstep (the default mode), event in realtime.
     let c = parse(BASE).unwrap();
+    assert_eq!(
+        (c.mode, c.wake),
+        (config::Mode::Lockstep, config::Wake::Spin)
+    );
+    let c = parse(&format!("{BASE}[ipc]\nmode = \"realtime\"\n")).unwrap();
     assert_eq!(c.wake, config::Wake::Event);
+    let mut c = parse(BASE).unwrap();
+    let o = config::Overrides {
+        mode: Some(config::Mode::Realtime),
+        ..Default::default()
+    };
+    c.apply(&o, std::path::Path::new("test")).unwrap();
+    assert_eq!(
+        c.wake,
+        config::Wake::Event,
+        "--mode realtime, ipc.wake unset"
+    );
+    let c = parse(&format!("{BASE}[ipc]\nwake = \"event\"\n")).unwrap();
+    assert_eq!(c.wake, config::Wake::Event, "set, it is kept in lockstep");
     assert_eq!(c.spin_margin_ns, 300_000, "documented default 0.0003 s");
     let c = parse(&format!(
         "{BASE}[ipc]\nwake = \"hybrid\"\nspin_margin = 0.0005\n"

@@ -48,9 +48,15 @@ pub const STDERR: &str = "[stderr] ";
 /// `hand gateway` started with `args`, once it says it republishes; its lines come on the
 /// receiver (those of its standard error tagged [`STDERR`]).
 pub fn gateway(args: &[&str]) -> (Running, mpsc::Receiver<String>) {
+    gateway_with(args, &[])
+}
+
+/// [`gateway`] with environment variables set for it.
+pub fn gateway_with(args: &[&str], env: &[(&str, &str)]) -> (Running, mpsc::Receiver<String>) {
     let mut child = Command::new(bin("hand"))
         .arg("gateway")
         .args(args)
+        .envs(env.iter().copied())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -169,9 +169,9 @@ fn bench_loop_reports_the_stage_table() {
     let used = trials[1]["report"]["ahead_used"].as_u64().unwrap();
     let again = trials[1]["report"]["recomputed"].as_u64().unwrap();
     assert!(used > 0 && used + again <= 1001, "{}", trials[1]["report"]);
-    assert!(dir
-        .join("runs/1000hz-event-predicted/summary.json")
-        .exists());
+    // Trials are named by what differs from the defaults: `-measured`, not the predicted one.
+    assert!(dir.join("runs/1000hz-event/summary.json").exists());
+    assert!(dir.join("runs/1000hz-event-measured/summary.json").exists());
 }
 
 #[test]

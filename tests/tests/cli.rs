@@ -172,6 +172,63 @@ fn validate_accepts_every_shipped_configuration() {
     }
 }
 
+/// A file with five faults of every kind, parse errors among them, is reported whole: one line
+/// each, with line and column for the parse errors; and `--out` onto a run directory in use is
+/// refused before anything starts.
+#[test]
+fn validate_reports_every_fault_of_a_file_at_once() {
+    let dir = scratch("validate-five");
+    let path = dir.join("five.toml");
+    std::fs::write(
+        &path,
+        "[finger]\npreset = \"thumb\"\n[reference]\nkind = \"sine\"\n[run]\nperiod = 0.0\n\
+         duration = \"long\"\ncolour = 1\n[ipc]\nwake = \"sometimes\"\n[controller]\n\
+         preview_spacing = -1.0\n",
+    )
+    .unwrap();
+    let o = hand().arg("validate").arg(&path).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("5 problems"), "{err}");
+    for says in [
+        "run.duration (line 7, column 12)",
+        "run.colour (line 8, column 1): unknown field `colour`",
+        "ipc.wake (line 10, column 8)",
+        "run.period: must be",
+        "controller.preview_spacing",
+    ] {
+        assert!(err.contains(says), "`{says}` missing from:\n{err}");
+    }
+    // A run directory in use is refused (exit 2) unless --overwrite, before anything starts.
+    let used = dir.join("used");
+    std::fs::create_dir_all(&used).unwrap();
+    std::fs::write(used.join("summary.json"), "{}").unwrap();
+    let o = hand()
+        .args(["sim", "--in-process", "--out"])
+        .arg(&used)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--overwrite"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(used.join("summary.json")).unwrap(),
+        "{}"
+    );
+    let o = hand()
+        .args(["sim", "--in-process", "--overwrite", "--out"])
+        .arg(&used)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        std::fs::read_to_string(used.join("summary.json"))
+            .unwrap()
+            .len()
+            > 2
+    );
+}
+
 #[test]
 fn config_schema_and_show_and_every_process_has_only_its_own_options() {
     let o = hand().args(["config", "schema"]).output().unwrap();
@@ -272,6 +329,8 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
     let soak: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).unwrap()).unwrap();
     let mem = soak["memory"].as_array().unwrap();
+    assert_eq!(soak["schema_version"], 2, "{soak}");
+    assert!(soak["hand_version"].is_string() && soak["settings"]["mode"] == "realtime");
     let names = process_names(&soak);
     for p in ["hand", "reference-gen", "controller", "plant-sim"] {
         assert!(names.iter().any(|n| n == p), "{p} missing: {soak}");
@@ -381,6 +440,13 @@ fn record_writes_the_run_of_a_set_that_something_else_started() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    let mut record = record;
+    // Started before the set, it says it waits (and has claimed --out).
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(record.stdout.take().unwrap()));
+    let first = lines.next().unwrap().unwrap();
+    assert!(first.starts_with("waiting for a set on"), "{first}");
+    let rest =
+        std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>().join("\n"));
     // The set, started by hand here as a unit file would (no `hand` supervising it).
     let set: Vec<_> = ["plant-sim", "controller", "reference-gen"]
         .iter()
@@ -398,7 +464,7 @@ fn record_writes_the_run_of_a_set_that_something_else_started() {
         assert!(p.wait().unwrap().success());
     }
     let o = record.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stdout = rest.join().unwrap();
     assert!(
         o.status.success(),
         "{stdout}{}",
@@ -406,9 +472,16 @@ fn record_writes_the_run_of_a_set_that_something_else_started() {
     );
     let summary = hand_tests::summary(&out);
     assert_eq!(summary["mode"], "recorded");
-    // Attached once the set ran: most of the run's 2,001 periods, to the last.
+    assert_eq!(
+        summary["reference"], "external",
+        "it did not generate the reference"
+    );
+    // Subscribed as soon as the services existed: the run from its first periods (it still
+    // misses the few the set publishes while it opens them: printed, not asserted).
     let periods = summary["periods"].as_u64().unwrap();
-    assert!((1000..=2001).contains(&periods), "{periods}");
+    assert!((1000..=2001).contains(&periods), "{periods}: {stdout}");
+    let first = stream_ks(&out.join("trajectory.csv"), 0).first().copied();
+    println!("recorded {periods} periods, the first {first:?}");
     for f in [
         "trajectory.csv",
         "state.csv",

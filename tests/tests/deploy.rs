@@ -156,6 +156,34 @@ fn hand_install_places_the_binaries_and_the_kit() {
         installed,
         shipped.replace("/usr/local/bin/", "/opt/hand/bin/")
     );
+    // The command it prints verifies what it staged.
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let verify = out
+        .lines()
+        .find(|l| l.contains("systemd-analyze verify"))
+        .unwrap_or_else(|| panic!("no verify command printed: {out}"))
+        .trim()
+        .to_string();
+    if Command::new("systemd-analyze")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        println!("skipped running `{verify}`: no systemd-analyze on this machine");
+        return;
+    }
+    let run = |cmd: &str| Command::new("sh").args(["-c", cmd]).output().unwrap();
+    let v = run(&verify);
+    let err = String::from_utf8_lossy(&v.stderr);
+    assert!(
+        v.status.success() && err.trim().is_empty(),
+        "{verify}: {err}"
+    );
+    // And it can fail: a staged binary missing is reported.
+    std::fs::remove_file(dir.join("opt/hand/bin/plant-sim")).unwrap();
+    let v = run(&verify);
+    assert!(!v.status.success(), "{verify} passed without plant-sim");
+    assert!(String::from_utf8_lossy(&v.stderr).contains("plant-sim"));
 }
 
 /// Under systemd (`Type=notify`, `WatchdogSec`) every process says READY=1 once its loop starts

@@ -239,15 +239,19 @@ fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
     let domain = (40 + std::process::id() % 150) as u16;
     let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
     let listen = listen_on(free_port());
-    let (gw, gw_lines) = gateway(&[
-        "--prefix",
-        &prefix,
-        "--listen",
-        &listen,
-        "--ros2",
-        "--ros2-domain",
-        &domain.to_string(),
-    ]);
+    // DDS on the network, asked for (unset, the range is LOCALHOST, which is refused: below).
+    let (gw, gw_lines) = hand_tests::gw::gateway_with(
+        &[
+            "--prefix",
+            &prefix,
+            "--listen",
+            &listen,
+            "--ros2",
+            "--ros2-domain",
+            &domain.to_string(),
+        ],
+        &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")],
+    );
     let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
     let mut node = ctx
         .new_node(
@@ -350,26 +354,112 @@ fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
             .collect::<Vec<_>>()
             .join(",")
     };
-    let table = |file: &str, cols: [&str; 4]| -> std::collections::HashSet<String> {
+    let table = |file: &str, cols: [&str; 5]| -> std::collections::HashSet<String> {
         rows_by_seq(&local.join(file))
             .values()
             .map(|r| cols.map(|c| r[c].clone()).join(","))
             .collect()
     };
-    let states = table("state.csv", ["q1", "q2", "qd1", "qd2"]);
-    let refs = table("reference.csv", ["z1", "z2", "zd1", "zd2"]);
+    // Keyed by the period (`frame_id` is `k=<k>`), with the values.
+    let states = table("state.csv", ["k", "q1", "q2", "qd1", "qd2"]);
+    let refs = table("reference.csv", ["k", "z1", "z2", "zd1", "zd2"]);
+    let k_of = |m: &ros::JointState| -> String {
+        let k = m.header.frame_id.strip_prefix("k=");
+        k.unwrap_or_else(|| panic!("frame_id {:?} is not k=<period>", m.header.frame_id))
+            .to_string()
+    };
+    // The stamp: the publication on the wall clock, within the run's wall-clock span.
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i64;
+    let span = (now - 60_000_000_000)..=now;
     for m in &got_actual {
         assert_eq!(m.name, ["thumb_j1", "thumb_j2"]);
         assert_eq!(m.effort.len(), 2);
-        let row = key(&[&m.position[..], &m.velocity[..]].concat());
+        assert!(span.contains(&m.header.stamp.to_nanos()), "{:?}", m.header);
+        let row = format!(
+            "{},{}",
+            k_of(m),
+            key(&[&m.position[..], &m.velocity[..]].concat())
+        );
         assert!(states.contains(&row), "actual {row} is no recorded state");
     }
     for m in &got_desired {
         assert_eq!(m.name, ["thumb_j1", "thumb_j2"]);
-        let row = key(&[&m.position[..], &m.velocity[..]].concat());
+        let row = format!(
+            "{},{}",
+            k_of(m),
+            key(&[&m.position[..], &m.velocity[..]].concat())
+        );
         assert!(
             refs.contains(&row),
             "desired {row} is no recorded reference"
         );
     }
+}
+
+/// ROS 2 over DDS reaches the network, which the gateway's DDS stack cannot confine: unless
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` asks for it, `--ros2` is refused before anything opens,
+/// saying what to set; so are static peers and a bad domain.
+#[test]
+fn ros2_runs_only_where_the_network_is_asked_for() {
+    let run = |env: &[(&str, &str)], extra: &[&str]| {
+        let mut c = Command::new(bin("hand-gateway"));
+        c.args(["--prefix", "gw-refused", "--ros2"])
+            .args(extra)
+            .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+            .env_remove("ROS_STATIC_PEERS")
+            .env_remove("ROS_DOMAIN_ID");
+        let o = c.envs(env.iter().copied()).output().unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (code, err) = run(&[], &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"),
+        "{err}"
+    );
+    let (code, err) = run(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")], &[]);
+    assert_eq!(code, Some(2), "{err}");
+    let peers = [
+        ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET"),
+        ("ROS_STATIC_PEERS", "10.1.2.3"),
+    ];
+    let (code, err) = run(&peers, &[]);
+    assert!(
+        code == Some(2) && err.contains("ROS_STATIC_PEERS=10.1.2.3"),
+        "{err}"
+    );
+    let (code, err) = run(&[("ROS_DOMAIN_ID", "999")], &[]);
+    assert!(code == Some(2) && err.contains("ROS_DOMAIN_ID"), "{err}");
+    let (code, err) = run(&[], &["--ros2-qos", "fast"]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
+/// Two gateways on one box, for two prefixes, each on a `--listen` of its own, run side by
+/// side; a third on an address in use fails at start (exit 1) naming it and `--listen`.
+#[test]
+fn two_gateways_run_side_by_side_and_a_taken_port_is_named() {
+    let (a, b) = (free_port(), free_port());
+    let pid = std::process::id();
+    let (pa, pb) = (format!("gwa-{pid}"), format!("gwb-{pid}"));
+    let (ga, la) = gateway(&["--prefix", &pa, "--listen", &listen_on(a)]);
+    let (gb, lb) = gateway(&["--prefix", &pb, "--listen", &listen_on(b)]);
+    let o = Command::new(bin("hand-gateway"))
+        .args(["--prefix", "gwc", "--listen", &listen_on(a)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("127.0.0.1:{a}")) && err.contains("--listen"),
+        "{err}"
+    );
+    let (ok_a, log_a) = stop(ga, &la);
+    let (ok_b, log_b) = stop(gb, &lb);
+    assert!(ok_a && ok_b, "{log_a}\n{log_b}");
 }

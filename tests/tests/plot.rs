@@ -189,3 +189,57 @@ fn absurd_and_non_finite_values_are_drawn_at_the_edge_not_to_scale() {
     assert_eq!((w, h), (1200, 2 * 300 + 60));
     assert!(ink > 0.01, "plot area blank ({ink})");
 }
+
+/// The pixels of a PNG as RGB rows: (width, height, rgb).
+fn pixels(path: &Path) -> (usize, usize, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let rgb = buf
+        .chunks(channels)
+        .take(info.width as usize * info.height as usize)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width as usize, info.height as usize, rgb)
+}
+
+/// Pixels of colour `c` in the box `x0..x1` × `y0..y1`, and the distinct rows they are on.
+fn colour_in(
+    path: &Path,
+    c: [u8; 3],
+    (x0, x1): (usize, usize),
+    (y0, y1): (usize, usize),
+) -> (usize, usize) {
+    let (w, _, px) = pixels(path);
+    let (mut n, mut rows) = (0, 0);
+    for y in y0..y1 {
+        let here = (x0..x1).filter(|x| px[y * w + x] == c).count();
+        n += here;
+        rows += usize::from(here > 0);
+    }
+    (n, rows)
+}
+
+/// The desired angle is drawn dashed above the actual one (its blue shows where the two agree),
+/// and the error figure's scale comes from t ≥ 1 s (the summary's window), the start-up in a
+/// narrow panel of its own.
+#[test]
+fn figures_show_the_desired_trace_and_the_error_of_the_summary_window() {
+    let dir = scratch("plot-pixels");
+    let (out, _) = sim_in_process(&dir, "thumb-sine-preview");
+    const DESIRED: [u8; 3] = [31, 119, 180];
+    const ERROR: [u8; 3] = [214, 39, 40];
+    // Joint 1's panel (below the 60 px title band): the thumb tracks to 0.08°, so an actual
+    // line drawn over the desired one would leave only its legend sample blue.
+    let (blue, _) = colour_in(&out.join("angles.png"), DESIRED, (100, 1180), (70, 350));
+    assert!(blue > 400, "desired trace hidden: {blue} blue pixels");
+    // The wide panel (t ≥ 1 s) of joint 1: its error trace spans the panel's height, on many
+    // rows; scaled by the start-up transient it would be a flat line.
+    let (_, rows) = colour_in(&out.join("errors.png"), ERROR, (400, 1180), (70, 350));
+    assert!(rows > 60, "the t ≥ 1 s error spans {rows} rows only");
+    // The narrow start-up panel has the transient, on its own scale.
+    let (start, _) = colour_in(&out.join("errors.png"), ERROR, (90, 290), (70, 350));
+    assert!(start > 50, "no start-up panel: {start}");
+}

@@ -66,6 +66,39 @@ pub fn run_dir(name: &str) -> std::path::PathBuf {
         .unwrap_or(base)
 }
 
+/// The run directory of a command: `--out` when given, else a fresh [`run_dir`]. A given one
+/// that exists and holds anything is refused (exit 2), a run directory is never reused, unless
+/// `overwrite` says to write into it (its files of the same names are then replaced).
+pub fn claim(out: Option<&Path>, overwrite: bool, name: &str) -> Result<PathBuf, Failure> {
+    let Some(out) = out else {
+        return Ok(run_dir(name));
+    };
+    let used = match std::fs::read_dir(out) {
+        Ok(mut entries) => entries.next().is_some(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+        Err(e) if e.kind() == std::io::ErrorKind::NotADirectory => {
+            return Err(super::failure::usage(anyhow::anyhow!(
+                "--out {}: a file, not a directory; give a directory for the run's files",
+                out.display()
+            )))
+        }
+        Err(e) => {
+            return Err(super::failure::usage(anyhow::anyhow!(
+                "--out {}: cannot read it ({e})",
+                out.display()
+            )))
+        }
+    };
+    if used && !overwrite {
+        return Err(super::failure::usage(anyhow::anyhow!(
+            "--out {}: the directory exists and is not empty (a run directory is never reused); \
+             give a new one, or add --overwrite to replace its files",
+            out.display()
+        )));
+    }
+    Ok(out.to_path_buf())
+}
+
 /// Create the run directory `out` (and its parents); a failure names it.
 pub fn create(out: &Path) -> Result<(), Failure> {
     std::fs::create_dir_all(out)
@@ -108,6 +141,30 @@ pub fn finger_dir(
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[test]
+    fn an_used_out_directory_is_refused_unless_overwrite() {
+        let base = std::env::temp_dir().join(format!("hand-claim-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        std::fs::create_dir_all(&base).unwrap();
+        let fresh = base.join("fresh");
+        assert_eq!(claim(Some(&fresh), false, "x").unwrap(), fresh);
+        assert!(claim(Some(&base), false, "x").is_ok(), "empty: usable");
+        std::fs::write(base.join("f"), "").unwrap();
+        assert_eq!(claim(Some(&base), true, "x").unwrap(), base);
+        let e = claim(Some(&base), false, "x").unwrap_err();
+        assert_eq!(e.code(), 2);
+        assert!(e.to_string().contains("--overwrite"), "{e}");
+        std::fs::create_dir_all(&fresh).unwrap();
+        assert!(claim(Some(&fresh), false, "x").is_ok(), "empty: usable");
+        std::fs::write(base.join("f"), "").unwrap();
+        assert_eq!(
+            claim(Some(&base.join("f")), true, "x").unwrap_err().code(),
+            2
+        );
+        assert!(claim(None, false, "x").unwrap().starts_with("runs"));
+        std::fs::remove_dir_all(&base).unwrap();
+    }
+
     #[test]
     fn a_run_directory_is_never_one_that_exists() {
         let name = format!("run-dir-test-{}", std::process::id());

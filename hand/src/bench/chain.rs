@@ -59,6 +59,10 @@ pub struct LoopArgs {
     /// Directory for the runs (default: runs/bench-loop-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// Also write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -115,12 +119,12 @@ struct Setting {
 }
 
 impl Setting {
-    /// The trial's name: the wake-up, then `-predicted` for that schedule, then `-gw-<mode>`
-    /// with a gateway.
+    /// The trial's name: the wake-up, then `-measured` for that schedule (`predicted` is the
+    /// default), then `-gw-<mode>` with a gateway.
     fn name(&self) -> String {
         let mut n = self.wake.name().to_string();
-        if self.schedule == Schedule::Predicted {
-            n += "-predicted";
+        if self.schedule == Schedule::Measured {
+            n += "-measured";
         }
         if self.gateway != GatewayMode::Off {
             n += &format!("-gw-{}", self.gateway.name());
@@ -144,7 +148,7 @@ fn configure(base: &Hand, args: &LoopArgs, rate: f64, set: Setting) -> Result<Ha
     src.run.period = 1.0 / rate;
     let steps = (args.duration * rate).round().max(1.0);
     src.run.duration = steps / rate;
-    src.ipc.wake = set.wake;
+    src.ipc.wake = Some(set.wake);
     src.ipc.mode = Mode::Realtime;
     src.ipc.prefix = args.prefix.clone();
     src.controller.schedule = set.schedule;
@@ -244,11 +248,48 @@ fn run_set(
     r
 }
 
+/// The settings as used in place of the options as typed: the configuration (a file or the
+/// built-in), its fingers, and every wake-up, schedule and gateway run, defaults resolved.
+fn resolved(meta: &mut crate::meta::BenchMeta, settings: &[Setting], base: &Hand, args: &LoopArgs) {
+    let Some(map) = meta.settings.as_object_mut() else {
+        return;
+    };
+    let names = |f: &dyn Fn(&Setting) -> &'static str| {
+        let mut v: Vec<&str> = Vec::new();
+        for s in settings {
+            if !v.contains(&f(s)) {
+                v.push(f(s));
+            }
+        }
+        serde_json::json!(v)
+    };
+    map.insert("wake".into(), names(&|s| s.wake.name()));
+    map.insert("schedule".into(), names(&|s| s.schedule.name()));
+    map.insert("gateway".into(), names(&|s| s.gateway.name()));
+    let config = match &args.config {
+        Some(p) => p.display().to_string(),
+        None => "built-in thumb-sine-preview".into(),
+    };
+    map.insert("config".into(), config.into());
+    let fingers: Vec<&str> = base
+        .fingers
+        .iter()
+        .map(|f| f.finger_name.as_str())
+        .collect();
+    map.insert("fingers".into(), serde_json::json!(fingers));
+    map.insert("period_s".into(), (1.0 / args.rate).into());
+}
+
 /// Every combination of the wake-ups, schedules and gateways asked for (the configuration's,
 /// and no gateway, by default).
 fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
+    // The bench runs realtime: the configuration's wake-up if it sets one, else realtime's.
     let wakes = if args.wake.is_empty() {
-        vec![base.fingers[0].wake]
+        vec![base.fingers[0]
+            .source
+            .ipc
+            .wake
+            .unwrap_or(Wake::default_for(Mode::Realtime))]
     } else {
         args.wake.clone()
     };
@@ -279,7 +320,7 @@ fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     crate::base::signal::polled()?;
-    let meta = crate::meta::BenchMeta::bench("loop", args);
+    let mut meta = crate::meta::BenchMeta::bench("loop", args);
     let base = match &args.config {
         Some(p) => config::load_hand(p).map_err(crate::base::failure::usage)?,
         None => Hand::from(config::builtin_default()),
@@ -297,13 +338,11 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     )
     .map_err(crate::base::failure::usage)?;
     let lock = crate::prefix_lock::take(&args.prefix).map_err(crate::base::failure::usage)?;
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir("bench-loop"));
+    let dir = crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, "bench-loop")?;
     let machine = machine::describe();
     println!("{}", machine.line());
     let settings = settings(&base, args);
+    resolved(&mut meta, &settings, &base, args);
     let mut trials = Vec::new();
     let mut max_rates = Vec::new();
     for set in settings {

@@ -51,6 +51,10 @@ pub struct ScaleArgs {
     /// Directory for the runs and figures (default: runs/bench-scale-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// Also write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -262,11 +266,14 @@ pub fn run(args: &ScaleArgs) -> Result<ScaleReport, Failure> {
     check(args)?;
     let meta = crate::meta::BenchMeta::bench("scale", args);
     let lock = crate::prefix_lock::take(&args.prefix).map_err(usage)?;
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir("bench-scale"));
+    let dir = crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, "bench-scale")?;
     crate::base::run_dir::create(&dir)?;
+    // A line per sub-run, not its whole report and its processes' logs, unless -v.
+    let verbose = crate::set_run::verbosity() > 0;
+    crate::set_run::print_reports(verbose);
+    if !verbose {
+        crate::set_run::set_verbosity(-1);
+    }
     let machine = machine::describe();
     println!("{}", machine.line());
     println!("step against joints ({} periods × 3):", args.periods);
@@ -308,7 +315,7 @@ pub fn run(args: &ScaleArgs) -> Result<ScaleReport, Failure> {
 
 /// step-vs-joints.png, throughput-vs-fingers.png, rates.png in `dir`.
 fn figures(r: &ScaleReport, dir: &Path) -> anyhow::Result<()> {
-    use crate::plot::{color, xy};
+    use crate::plot::{color, xy, Line, XyMarks};
     let line = |schedule: &str, f: fn(&Profile) -> f64| -> Vec<(f64, f64)> {
         r.joints
             .iter()
@@ -316,29 +323,32 @@ fn figures(r: &ScaleReport, dir: &Path) -> anyhow::Result<()> {
             .map(|p| (p.joints as f64, f(p)))
             .collect()
     };
+    let counts = XyMarks {
+        integer_x: true,
+        failed: None,
+    };
     let path = dir.join("step-vs-joints.png");
     xy(
         &path,
         "controller step against joints (critical path)",
-        "joints",
-        "step [µs]",
+        ("joints", "step [µs]"),
         &[
-            (
+            Line::solid(
                 "measured, median",
                 line("measured", |p| p.step.median_us),
                 color(0),
             ),
-            (
+            Line::solid(
                 "measured, p99",
                 line("measured", |p| p.step.p99_us),
                 color(1),
             ),
-            (
+            Line::solid(
                 "predicted, median",
                 line("predicted", |p| p.step.median_us),
                 color(2),
             ),
-            (
+            Line::solid(
                 "predicted: solved ahead, median",
                 line("predicted", |p| {
                     p.ahead.as_ref().map_or(0.0, |a| a.median_us)
@@ -346,6 +356,7 @@ fn figures(r: &ScaleReport, dir: &Path) -> anyhow::Result<()> {
                 color(3),
             ),
         ],
+        &counts,
     )?;
     println!("figure {}", path.display());
     let path = dir.join("throughput-vs-fingers.png");
@@ -357,23 +368,38 @@ fn figures(r: &ScaleReport, dir: &Path) -> anyhow::Result<()> {
     xy(
         &path,
         "lockstep through the processes",
-        "fingers",
-        "× real time",
-        &[("throughput", pts, color(0))],
+        ("fingers", "× real time"),
+        &[Line::solid("throughput", pts, color(0))],
+        &counts,
     )?;
     println!("figure {}", path.display());
+    rates_figure(r, dir)
+}
+
+/// rates.png: the worst finger's end-to-end p99 per rate, the first rate not clean marked.
+fn rates_figure(r: &ScaleReport, dir: &Path) -> anyhow::Result<()> {
+    use crate::plot::{color, xy, Line, XyMarks};
     let path = dir.join("rates.png");
     let pts = r
         .rates
         .iter()
         .map(|t| (t.rate_hz, t.end_to_end_p99_us))
         .collect();
+    let failed = r.rates.iter().find(|t| !t.passed).map(|t| {
+        (
+            (t.rate_hz, t.end_to_end_p99_us),
+            "not clean (misses, losses or gaps)",
+        )
+    });
     xy(
         &path,
-        "realtime hand: worst finger's end-to-end p99 per rate (last point: first not clean)",
-        "rate [Hz]",
-        "end-to-end p99 [µs]",
-        &[("p99", pts, color(0))],
+        "realtime hand: worst finger's end-to-end p99 per rate",
+        ("rate [Hz]", "end-to-end p99 [µs]"),
+        &[Line::solid("p99", pts, color(0))],
+        &XyMarks {
+            integer_x: false,
+            failed,
+        },
     )?;
     println!("figure {}", path.display());
     Ok(())

@@ -106,7 +106,34 @@ pub fn install(args: &InstallArgs) -> Result<(), Failure> {
         "next: useradd --system --groups dialout hand; a configuration in /etc/hand/PREFIX.toml;"
     );
     println!("      systemctl daemon-reload; udevadm control --reload; systemctl enable --now hand@PREFIX.target");
+    if args.root != Path::new("/") {
+        // A staged root has no systemd of its own (no sysinit.target): its units are checked
+        // without following their dependencies, the binaries inside it.
+        println!(
+            "verify what was staged with:\n      {}",
+            verify_command(&args.root)
+        );
+    }
     Ok(())
+}
+
+/// The `systemd-analyze verify` command that checks the units staged under `root` (their keys,
+/// and that every ExecStart binary exists inside it), for an instance `x`.
+pub fn verify_command(root: &Path) -> String {
+    let units: Vec<String> = BINARIES
+        .iter()
+        .filter(|b| **b != "hand")
+        .map(|b| match b.strip_prefix("hand-") {
+            Some(_) => format!("{b}@x.service"),
+            None => format!("hand-{b}@x.service"),
+        })
+        .chain(["hand@x.target".to_string()])
+        .collect();
+    format!(
+        "SYSTEMD_LOG_LEVEL=warning systemd-analyze verify --man=no --recursive-errors=no --root={} {}",
+        root.display(),
+        units.join(" ")
+    )
 }
 
 /// `path` (absolute) inside `root`.

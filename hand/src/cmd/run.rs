@@ -29,6 +29,10 @@ pub struct RunArgs {
     /// Output directory (default: runs/<name>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// `realtime` (default: hardware runs on the clock) or `lockstep` (with the emulated board:
     /// the chain as fast as the machine allows, repeatable; the frames still go out at the
     /// servo frame rate of the wall clock).
@@ -95,10 +99,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         }
     };
     let lock = crate::set_run::own_prefix(&cfg)?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
+    let out = crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, &hand.name)?;
     crate::base::run_dir::create(&out)?;
     for f in &hand.fingers {
         println!("{}", crate::report::describe_config(f));

@@ -24,7 +24,7 @@ pub struct SimArgs {
     /// lockstep | realtime (overrides `ipc.mode`).
     #[arg(long)]
     pub mode: Option<Mode>,
-    /// event | spin (overrides `ipc.wake`).
+    /// event | spin | hybrid (overrides `ipc.wake`; unset: spin in lockstep, event in realtime).
     #[arg(long)]
     pub wake: Option<Wake>,
     /// Service name prefix (overrides `ipc.prefix`).
@@ -33,6 +33,10 @@ pub struct SimArgs {
     /// Output directory (default: runs/<name>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// Override the configuration's controller variant.
     #[arg(long)]
     pub variant: Option<Variant>,
@@ -79,10 +83,7 @@ pub fn sim(args: SimArgs) -> Result<(), Failure> {
     } else {
         resolve_hand(&args)?
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
+    let out = crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, &hand.name)?;
     for cfg in &hand.fingers {
         println!("{}", crate::report::describe_config(cfg));
     }

@@ -29,9 +29,22 @@ pub struct SoakArgs {
     /// Output directory (default: runs/<name>-soak-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
 }
 
-/// The soak's verdict figures, as `soak.json`.
+/// `soak.json`: what it is (schema version, versions, start, settings) and the verdict.
+#[derive(Serialize)]
+struct SoakFile<'a> {
+    #[serde(flatten)]
+    meta: crate::meta::Meta,
+    #[serde(flatten)]
+    soak: &'a SoakReport,
+}
+
+/// The soak's verdict figures, in `soak.json`.
 #[derive(Debug, Serialize)]
 pub struct SoakReport {
     pub machine: crate::machine::Machine,
@@ -131,15 +144,13 @@ fn summaries(hand: &config::Hand, out: &Path) -> Vec<serde_json::Value> {
 pub fn soak(args: SoakArgs) -> Result<(), Failure> {
     let hand = resolve(&args)?;
     let cfg = &hand.fingers[0];
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir(&hand.name));
+    let out = crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, &hand.name)?;
     for f in &hand.fingers {
         println!("{}", crate::report::describe_config(f));
     }
     let lock = crate::set_run::own_prefix(cfg)?;
     crate::base::run_dir::create(&out)?;
+    let meta = crate::meta::Meta::now(cfg, "realtime");
     // The soak's figures also when the run ended badly (summary.json is written either way).
     let run = crate::set_run::processes(&hand, &out, &lock);
     let summaries = summaries(&hand, &out);
@@ -149,7 +160,8 @@ pub fn soak(args: SoakArgs) -> Result<(), Failure> {
     let soak = SoakReport::of(&summaries, cfg.duration);
     soak.print();
     let path = out.join("soak.json");
-    crate::base::run_dir::write_json(&path, &soak)?;
+    let file = SoakFile { meta, soak: &soak };
+    crate::base::run_dir::write_json(&path, &file)?;
     println!("wrote {}", path.display());
     run?;
     if soak.memory.is_empty() {

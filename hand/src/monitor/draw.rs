@@ -32,7 +32,13 @@ fn bounds(series: &[&[(f64, f64)]]) -> ([f64; 2], [f64; 2]) {
     }
     let x = [x[1] - WINDOW_S, x[1].max(x[0] + 1e-3)];
     let pad = ((y[1] - y[0]) * 0.1).max(1e-3);
-    (x, [y[0] - pad, y[1] + pad])
+    // Data that is never negative (latencies) gets no negative axis.
+    let low = if y[0] >= 0.0 {
+        (y[0] - pad).max(0.0)
+    } else {
+        y[0] - pad
+    };
+    (x, [low, y[1] + pad])
 }
 
 /// A named series with its colour.
@@ -75,7 +81,7 @@ pub fn draw(f: &mut Frame, st: &MonitorState, live: &Liveness, header: &str) {
     let rows = Layout::default()
         .direction(Direction::Vertical)
         .constraints([
-            Constraint::Length(if st.servo.is_some() { 4 } else { 3 }),
+            Constraint::Length(if st.servo.is_some() { 5 } else { 4 }),
             Constraint::Min(6),
             Constraint::Length(10),
         ])
@@ -114,20 +120,23 @@ fn status_lines<'a>(st: &MonitorState, live: &Liveness, header: &str) -> Vec<Lin
         Some(_) => "servo-bridge",
         None => "plant",
     };
-    let mut lines = vec![Line::from(vec![
-        Span::raw(format!("{header}  ")),
-        dot(live.reference_gen, "reference-gen"),
-        dot(live.controller, "controller"),
-        dot(live.plant, plant),
-        Span::raw(format!(
-            "  t = {:.2} s  misses: ref {} ctl {}  lost: chain {} monitor {}  (q quits)",
+    // Two lines, so that neither is cut on an 80- or 120-column terminal.
+    let mut lines = vec![
+        Line::from(vec![
+            Span::raw(format!("{header}  ")),
+            dot(live.reference_gen, "reference-gen"),
+            dot(live.controller, "controller"),
+            dot(live.plant, plant),
+        ]),
+        Line::from(vec![Span::raw(format!(
+            "t = {:.2} s  misses: ref {} ctl {}  lost: chain {} monitor {}  (q quits)",
             st.last_t,
             st.reference_misses,
             st.controller_misses,
             st.lost_by_chain,
             st.lost_by_monitor
-        )),
-    ])];
+        ))]),
+    ];
     if let Some(sv) = &st.servo {
         let (what, colour) = match sv.output {
             shared::msg::OutputState::TRACK => ("track", Color::Green),
@@ -195,5 +204,20 @@ fn draw_joints(f: &mut Frame, st: &MonitorState, joints: usize, area: ratatui::l
             ),
             cols[1],
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bounds;
+
+    #[test]
+    fn latencies_get_no_negative_axis() {
+        let flat = [(0.0, 5.0), (1.0, 5.0)];
+        let (_, y) = bounds(&[&flat]);
+        assert!(y[0] >= 0.0 && y[1] > 5.0, "{y:?}");
+        let signed = [(0.0, -2.0), (1.0, 3.0)];
+        let (_, y) = bounds(&[&signed]);
+        assert!(y[0] < -2.0 && y[1] > 3.0, "{y:?}");
     }
 }

@@ -454,5 +454,8 @@ mod tests {
         }
         // The charts are drawn (Braille dots present).
         assert!(text.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c)));
+        // On 100 columns the status is whole: its counts are a line of their own.
+        let narrow = render(&st, false, 100);
+        assert!(narrow.contains("(q quits)"), "{narrow}");
     }
 }

@@ -1,5 +1,6 @@
 //! `hand plot RUN_DIR`: PNG figures of a run, next to it — per joint desired and actual angle,
-//! tracking error and torque; for process runs also the latency histograms and the reference
+//! tracking error (scaled to the summary's window, t ≥ 1 s, the start-up beside it) and torque;
+//! for process runs also every latency stage's percentile distribution and the reference
 //! generator's period jitter.
 
 use std::collections::HashMap;
@@ -20,8 +21,11 @@ static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// Register the font as `sans-serif` once per process.
 mod chart;
+mod latency;
+mod panels;
 mod tips;
-pub(crate) use chart::xy;
+pub(crate) use chart::{xy, XyMarks};
+pub(crate) use panels::{log_panels, Layout, Line};
 pub use tips::fingertips;
 
 fn register_font() -> Result<()> {
@@ -139,8 +143,6 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-pub(crate) type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
-
 /// The `i`-th of a set of distinguishable line colours.
 pub(crate) fn color(i: usize) -> RGBColor {
     const PALETTE: [RGBColor; 8] = [
@@ -156,74 +158,16 @@ pub(crate) fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-/// A figure of one panel per joint, each with several series (the built-in font registered).
+/// A figure of one panel per joint, each with several lines (the built-in font registered).
 pub(crate) fn figure(
     path: &Path,
     title: &str,
     y_label: &str,
-    joints: &[Vec<Series>],
+    joints: &[Vec<Line>],
+    layout: &Layout,
 ) -> Result<()> {
     register_font()?;
-    panels(path, title, y_label, joints)
-}
-
-/// One panel per joint, each with several series.
-fn panels(path: &Path, title: &str, y_label: &str, joints: &[Vec<Series>]) -> Result<()> {
-    let height = ROW_HEIGHT * joints.len() as u32 + 60;
-    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 26))?;
-    let areas = root.split_evenly((joints.len(), 1));
-    for (j, (area, series)) in areas.iter().zip(joints).enumerate() {
-        let (x0, x1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
-        let (y0, y1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
-        let drawn: Vec<_> = series.iter().map(|s| clamped(&s.1, (y0, y1))).collect();
-        let off: usize = drawn.iter().map(|d| d.1).sum();
-        if off > 0 {
-            tracing::warn!(
-                "{}: joint {}: {off} value(s) beyond ±{ABSURD:e} or not finite, drawn at the edge",
-                path.display(),
-                j + 1
-            );
-        }
-        let caption = if off > 0 {
-            format!(
-                "joint {} ({off} values beyond ±{ABSURD:e} or not finite, at the edge)",
-                j + 1
-            )
-        } else {
-            format!("joint {}", j + 1)
-        };
-        let mut chart = ChartBuilder::on(area)
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(80)
-            .caption(caption, ("sans-serif", 18))
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
-            .y_desc(y_label)
-            .label_style(("sans-serif", 14))
-            .draw()?;
-        for ((name, _, color), (points, _)) in series.iter().zip(drawn) {
-            let c = *color;
-            chart
-                .draw_series(LineSeries::new(points, c.stroke_width(2)))?
-                .label(*name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
-    }
-    root.present()?;
-    Ok(())
+    panels::panels(path, title, y_label, joints, layout)
 }
 
 /// Labels of a run from its summary (finger, reference, variant).
@@ -240,88 +184,6 @@ fn labels(dir: &Path) -> (String, String) {
             s("variant")
         ),
     )
-}
-
-/// The 99.9th percentile of non-negative finite values.
-fn p999(values: &mut Vec<f64>) -> f64 {
-    values.retain(|v| v.is_finite() && *v >= 0.0);
-    values.sort_by(f64::total_cmp);
-    if values.is_empty() {
-        return 0.0;
-    }
-    values[((values.len() as f64 * 0.999) as usize).min(values.len() - 1)]
-}
-
-/// Histogram of (sorted) latencies in µs as a polyline over `bins` bins of [0, hi].
-fn histogram(values: &[f64], hi: f64, bins: usize) -> Vec<(f64, f64)> {
-    if values.is_empty() {
-        return Vec::new();
-    }
-    let w = hi.max(1e-3) / bins as f64;
-    let mut counts = vec![0usize; bins];
-    for v in values.iter().filter(|v| **v <= hi) {
-        counts[((v / w) as usize).min(bins - 1)] += 1;
-    }
-    counts
-        .iter()
-        .enumerate()
-        .map(|(b, c)| ((b as f64 + 0.5) * w, *c as f64))
-        .collect()
-}
-
-fn latency_figure(
-    path: &Path,
-    title: &str,
-    series: Vec<(&str, Vec<f64>, RGBColor)>,
-) -> Result<bool> {
-    // Common bins for every stage, up to the largest 99.9th percentile.
-    let mut series = series;
-    let hi = series
-        .iter_mut()
-        .map(|(_, v, _)| p999(v))
-        .fold(0.0, f64::max);
-    let mut hists: Vec<Series> = Vec::new();
-    for (name, v, c) in &series {
-        let h = histogram(v, hi, 100);
-        if !h.is_empty() {
-            hists.push((name, h, *c));
-        }
-    }
-    if hists.is_empty() {
-        return Ok(false);
-    }
-    let root = BitMapBackend::new(path, (WIDTH, 700)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 26))?;
-    let (_, x1) = range(hists.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
-    let (_, y1) = range(hists.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(&root)
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x1, 0.0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("latency [µs] (up to the largest 99.9th percentile)")
-        .y_desc("samples per bin")
-        .label_style(("sans-serif", 14))
-        .draw()?;
-    for (name, points, color) in &hists {
-        let c = *color;
-        chart
-            .draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2)))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    root.present()?;
-    Ok(true)
 }
 
 const COLORS: [RGBColor; 4] = [
@@ -348,126 +210,65 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
     let (name, what) = labels(dir);
     let t = traj.col("t")?;
     let mut out = Vec::new();
-    let figure = |file: &str, title: &str, axis: &str, series: &[Vec<Series<'static>>]| {
+    let figure = |file: &str, title: &str, axis: &str, rows: &[Vec<Line<'static>>], l: &Layout| {
         let p = dir.join(format!("{file}.png"));
-        panels(&p, &format!("{name}: {title} — {what}"), axis, series).map(|()| p)
+        panels::panels(&p, &format!("{name}: {title} — {what}"), axis, rows, l).map(|()| p)
     };
     let per_joint =
-        |f: &dyn Fn(usize) -> Result<Vec<Series<'static>>>| -> Result<Vec<Vec<Series<'static>>>> {
+        |f: &dyn Fn(usize) -> Result<Vec<Line<'static>>>| -> Result<Vec<Vec<Line<'static>>>> {
             (1..=n).map(f).collect()
         };
+    let deg =
+        |v: &[f64]| -> Vec<(f64, f64)> { t.iter().zip(v).map(|(t, v)| (*t, v * DEG)).collect() };
     let angles = per_joint(&|j| {
         let z = traj.col(&format!("z{j}"))?;
         let q = traj.col(&format!("q{j}"))?;
+        // Desired dashed, drawn above actual: where they agree both show.
         Ok(vec![
-            (
-                "desired z",
-                t.iter().zip(z).map(|(t, v)| (*t, v * DEG)).collect(),
-                COLORS[0],
-            ),
-            (
-                "actual q",
-                t.iter().zip(q).map(|(t, v)| (*t, v * DEG)).collect(),
-                COLORS[1],
-            ),
+            Line::solid("actual q", deg(q), COLORS[1]),
+            Line::dashed("desired z", deg(z), COLORS[0]),
         ])
     })?;
-    out.push(figure("angles", "joint angles", "angle [deg]", &angles)?);
+    let plain = Layout::default();
+    out.push(figure(
+        "angles",
+        "joint angles",
+        "angle [deg]",
+        &angles,
+        &plain,
+    )?);
     let errors = per_joint(&|j| {
         let z = traj.col(&format!("z{j}"))?;
         let q = traj.col(&format!("q{j}"))?;
-        Ok(vec![(
-            "error z − q",
-            t.iter()
-                .zip(z.iter().zip(q))
-                .map(|(t, (z, q))| (*t, (z - q) * DEG))
-                .collect(),
-            COLORS[1],
-        )])
+        let e: Vec<f64> = z.iter().zip(q).map(|(z, q)| z - q).collect();
+        Ok(vec![Line::solid("error z − q", deg(&e), COLORS[1])])
     })?;
-    out.push(figure("errors", "tracking error", "error [deg]", &errors)?);
+    // Scaled to t ≥ 1 s, the window of the summary's errors; the start-up beside it.
+    let split = Layout {
+        captions: None,
+        split_at: Some(crate::summary::ERROR_WINDOW_START_S),
+    };
+    out.push(figure(
+        "errors",
+        "tracking error",
+        "error [deg]",
+        &errors,
+        &split,
+    )?);
     let torques = per_joint(&|j| {
         let tau = traj.col(&format!("tau{j}"))?;
-        Ok(vec![(
-            "torque τ",
-            t.iter().zip(tau).map(|(t, v)| (*t, v * 1e3)).collect(),
-            COLORS[2],
-        )])
+        let mnm = t.iter().zip(tau).map(|(t, v)| (*t, v * 1e3)).collect();
+        Ok(vec![Line::solid("torque τ", mnm, COLORS[2])])
     })?;
     out.push(figure(
         "torques",
         "joint torques",
         "torque [mN m]",
         &torques,
+        &plain,
     )?);
     // Process runs: latency and jitter from the per-stream stamps.
-    out.extend(latency_and_jitter(dir, &name, &what)?);
-    Ok(out)
-}
-
-/// The latency figure (process runs) and the jitter figure (realtime runs), where the run
-/// directory has their streams.
-fn latency_and_jitter(dir: &Path, name: &str, what: &str) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    if dir.join("command.csv").exists() && dir.join("state.csv").exists() {
-        let cmd = Table::read(&dir.join("command.csv"))?;
-        let st = Table::read(&dir.join("state.csv"))?;
-        let us = |a: &[f64], b: &[f64]| -> Vec<f64> {
-            a.iter()
-                .zip(b)
-                .filter(|(a, b)| **a > 0.0 && **b > 0.0)
-                .map(|(a, b)| (b - a) / 1e3)
-                .collect()
-        };
-        let mut series = vec![
-            (
-                "reference → controller",
-                us(cmd.col("origin_ns")?, cmd.col("controller_received_ns")?),
-                COLORS[0],
-            ),
-            (
-                "controller step",
-                cmd.col("solve_ns")?.iter().map(|v| v / 1e3).collect(),
-                COLORS[2],
-            ),
-            (
-                "end to end",
-                us(st.col("origin_ns")?, st.col("published_ns")?),
-                COLORS[1],
-            ),
-        ];
-        if st.has("command_received_ns") {
-            series.push((
-                "plant",
-                us(st.col("command_received_ns")?, st.col("published_ns")?),
-                COLORS[3],
-            ));
-        }
-        let p = dir.join("latency.png");
-        if latency_figure(&p, &format!("{name}: latency per stage — {what}"), series)? {
-            out.push(p);
-        }
-    }
-    if dir.join("reference.csv").exists() {
-        let r = Table::read(&dir.join("reference.csv"))?;
-        let (pubs, sched, rt) = (r.col("published_ns")?, r.col("scheduled_ns")?, r.col("t")?);
-        let jitter: Vec<(f64, f64)> = rt
-            .iter()
-            .zip(pubs.iter().zip(sched))
-            .filter(|(_, (_, s))| **s > 0.0)
-            .map(|(t, (p, s))| (*t, (p - s) / 1e3))
-            .collect();
-        if !jitter.is_empty() {
-            let p = dir.join("jitter.png");
-            panels(
-                &p,
-                &format!("{name}: reference-gen period jitter (published − deadline) — {what}"),
-                "jitter [µs]",
-                &[vec![("jitter", jitter, COLORS[0])]],
-            )?;
-            out.push(p);
-        }
-    }
+    out.extend(latency::latency_and_jitter(dir, &name, &what)?);
     Ok(out)
 }
 

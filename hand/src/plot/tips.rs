@@ -1,5 +1,5 @@
 //! The fingertip figure of a hand's run: one panel per finger with the desired and the actual
-//! fingertip path in the finger's plane (forward kinematics of z and of q), in millimetres,
+//! fingertip path in the finger's plane (desired dashed above actual, a ring at each start) (forward kinematics of z and of q), in millimetres,
 //! the finger's base at the origin, both axes to the same scale.
 
 use std::path::{Path, PathBuf};
@@ -8,6 +8,7 @@ use anyhow::Result;
 use plotters::prelude::*;
 use shared::config::Config;
 
+use super::panels::{draw_line, Line};
 use super::{range, register_font, Table, COLORS, ROW_HEIGHT, WIDTH};
 
 /// A finger's fingertip path (mm) from the trajectory columns `prefix1…prefixJ`.
@@ -74,27 +75,26 @@ fn draw(path: &Path, name: &str, fingers: &[Config], dirs: &[PathBuf]) -> Result
             .y_desc("y [mm]")
             .label_style(("sans-serif", 12))
             .draw()?;
-        for (label, points, color) in [
-            ("desired", &desired, COLORS[0]),
-            ("actual", &actual, COLORS[1]),
+        // Actual solid, desired dashed above it; a ring where each path starts (t = 0).
+        for line in [
+            Line::solid("actual", actual.clone(), COLORS[1]),
+            Line::dashed("desired", desired.clone(), COLORS[0]),
         ] {
-            chart
-                .draw_series(LineSeries::new(
-                    points.iter().copied(),
-                    color.stroke_width(2),
-                ))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            draw_line(&mut chart, &line, line.points.clone())?;
         }
-        chart.draw_series(std::iter::once(Circle::new((0.0, 0.0), 4, BLACK.filled())))?;
+        let starts = [actual.first(), desired.first()];
+        let ring = ShapeStyle::from(&BLACK).stroke_width(2);
         chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 12))
-            .draw()?;
+            .draw_series(
+                starts
+                    .into_iter()
+                    .flatten()
+                    .map(|p| Circle::new(*p, 6, ring)),
+            )?
+            .label("start (t = 0)")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, ring));
+        chart.draw_series(std::iter::once(Circle::new((0.0, 0.0), 4, BLACK.filled())))?;
+        super::panels::legend(&mut chart, SeriesLabelPosition::LowerLeft, 12)?;
     }
     root.present()?;
     Ok(())

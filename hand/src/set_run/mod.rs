@@ -33,6 +33,20 @@ pub fn set_verbosity(v: i8) {
     VERBOSITY.store(v, std::sync::atomic::Ordering::Relaxed);
 }
 
+/// The verbosity set by [`set_verbosity`] (0 by default).
+pub fn verbosity() -> i8 {
+    VERBOSITY.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Whether a set run prints its reports and the files it wrote.
+static REPORTS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+/// Print each set run's reports (the default) or not (a bench of many sub-runs prints a line
+/// of its own per run instead).
+pub fn print_reports(on: bool) {
+    REPORTS.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// Run the process set of `hand` with plant-sim, record into `out`, print the reports and
 /// return them (one per finger).
 pub fn processes(hand: &Hand, out: &Path, lock: &PrefixLock) -> Result<Vec<Report>, Failure> {
@@ -250,6 +264,7 @@ fn record(
     extra: Extra,
 ) -> Result<Vec<Report>, Failure> {
     let several = hand.fingers.len() > 1;
+    let printing = REPORTS.load(std::sync::atomic::Ordering::Relaxed);
     let mut reports = Vec::with_capacity(recorders.len());
     for ((cfg, recorder), meta) in hand
         .fingers
@@ -276,16 +291,24 @@ fn record(
         report.memory = extra.memory.clone();
         report.restarts = extra.restarts.clone();
         write_summary(&dir, &report)?;
-        if several {
+        if several && printing {
             println!("— finger {} —", cfg.finger_name);
         }
-        report.print();
+        if printing {
+            report.print();
+        }
         reports.push(report);
     }
     let files = format!(
-        "trajectory.csv,reference.csv,state.csv,command.csv,{}summary.json",
+        "trajectory.csv,reference.csv,state.csv,command.csv,{}summary.json,units.json",
         if extra.servo { "servo.csv," } else { "" }
     );
+    if !printing {
+        if several {
+            crate::hand_summary::HandSummary::of(hand, &reports).write(out)?;
+        }
+        return Ok(reports);
+    }
     if several {
         let total = crate::hand_summary::HandSummary::of(hand, &reports);
         total.print();

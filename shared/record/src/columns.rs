@@ -214,3 +214,88 @@ pub fn walk(row: &mut Record, n: usize, c: &mut impl Cols) {
         Record::Servo(r) => servo(r, c),
     }
 }
+
+/// The unit of a recorded column, by its name (every CSV of a run directory: the streams'
+/// and `trajectory.csv`), as `units.json` lists it beside them.
+pub fn unit(name: &str) -> &'static str {
+    if name == "solve_ns" {
+        return "ns (a duration)";
+    }
+    if name.ends_with("_ns") {
+        return "ns (CLOCK_MONOTONIC)";
+    }
+    if name.ends_with("_us") {
+        return "µs";
+    }
+    let stem = name.trim_end_matches(|c: char| c.is_ascii_digit());
+    match stem {
+        "t" => "s",
+        "k" => "period",
+        "q" | "z" => "rad",
+        "qd" | "zd" => "rad/s",
+        "zdd" => "rad/s²",
+        "tau" => "N m",
+        "abscissa" => "1/s",
+        "riccati_residual" => "1 (relative)",
+        "seq" | "command_seq" | "state_seq" | "reference_seq" | "frame" => "sequence number",
+        "flags" | "source" | "output" | "cold_start" => "code (docs/messages.md)",
+        "channel" => "board channel",
+        "deadline_misses" | "newton_iterations" | "serial_failures" => "count",
+        s if s.ends_with("_lost") || s.ends_with("_rejected") => "count",
+        _ => "",
+    }
+}
+
+#[cfg(test)]
+mod unit_tests {
+    use super::*;
+
+    /// Records every column's name.
+    struct Names(Vec<String>);
+    impl Cols for Names {
+        fn u64(&mut self, n: Name, _: &mut u64) {
+            self.0.push(n.to_string());
+        }
+        fn u32(&mut self, n: Name, _: &mut u32) {
+            self.0.push(n.to_string());
+        }
+        fn seq_or_none(&mut self, n: Name, _: &mut u64) {
+            self.0.push(n.to_string());
+        }
+        fn f64(&mut self, n: Name, _: &mut f64) {
+            self.0.push(n.to_string());
+        }
+        fn code(&mut self, n: Name, _: &mut u32, _: fn(u32) -> &'static str) {
+            self.0.push(n.to_string());
+        }
+        fn wire(&self) -> bool {
+            true
+        }
+    }
+
+    #[test]
+    fn every_column_has_a_unit() {
+        for stream in [
+            Stream::Reference,
+            Stream::State,
+            Stream::Command,
+            Stream::Servo,
+        ] {
+            let mut row = blank(stream, 3);
+            let mut names = Names(Vec::new());
+            walk(&mut row, 3, &mut names);
+            assert!(!names.0.is_empty());
+            for n in &names.0 {
+                assert!(!unit(n).is_empty(), "{stream:?}: column `{n}` has no unit");
+            }
+        }
+        let units: Vec<&str> = ["q2", "qd1", "tau3", "t", "k", "ch12_us", "zdd1"]
+            .iter()
+            .map(|n| unit(n))
+            .collect();
+        assert_eq!(
+            units,
+            ["rad", "rad/s", "N m", "s", "period", "µs", "rad/s²"]
+        );
+    }
+}

@@ -100,7 +100,7 @@ impl Default for ControllerToml {
             f: None,
             preview_points: 64,
             preview_spacing: 0.02,
-            schedule: Schedule::Measured,
+            schedule: Schedule::Predicted,
             predict_angle_tolerance: 1e-3,
             predict_rate_tolerance: 0.1,
             disturbance: None,

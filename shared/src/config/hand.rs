@@ -12,7 +12,7 @@ use super::finger::{FingerDef, FingerToml, Preset};
 use super::problems::Problems;
 use super::reference::RefContext;
 use super::run::{initial_state, RunDef};
-use super::{check_name_into, Config, ConfigError, ConfigFile, Perturbation, ServoSettings};
+use super::{check_name_into, Config, ConfigError, ConfigFile, Perturbation, ServoSettings, Wake};
 use crate::reference::recorded::{HandJoints, Tables};
 
 /// Most fingers a hand may have.
@@ -249,8 +249,11 @@ pub fn hand_from_file(
     let servo = file
         .servo
         .validate(&shape, run.as_ref().map(|r| r.period), &mut p);
-    let (Some(name), Some(run), Some(servo), true) = (name, run, servo, p.is_empty()) else {
-        return p.finish(None);
+    // Every finger's sections are checked even when the run or servo sections failed, so that
+    // a file is reported whole; only a valid file is built.
+    let servo: Vec<Option<ServoSettings>> = match servo {
+        Some(s) => s.into_iter().map(Some).collect(),
+        None => vec![None; listed.len()],
     };
     let hand_joints = HandJoints {
         fingers: listed
@@ -265,6 +268,7 @@ pub fn hand_from_file(
     let tables = Tables::default();
     let mut fingers = Vec::new();
     let mut resolved = Vec::new();
+    let shared = (name.as_deref(), run.as_ref());
     for (l, servo) in listed.iter().zip(servo) {
         let ctx = RefContext {
             finger: &l.def.name,
@@ -273,12 +277,14 @@ pub fn hand_from_file(
             tables: &tables,
         };
         let one = listed.len() == 1;
-        if let Some((cfg, table)) = finger_config(&file, l, (&name, &run, servo), one, &ctx, &mut p)
-        {
+        if let Some((cfg, table)) = finger_config(&file, l, (shared, servo), one, &ctx, &mut p) {
             fingers.push(cfg);
             resolved.push(table);
         }
     }
+    let Some(name) = name else {
+        return p.finish(None);
+    };
     if !p.is_empty() || fingers.len() != listed.len() {
         return p.finish(None);
     }
@@ -302,7 +308,7 @@ pub fn hand_from_file(
 fn finger_config(
     file: &ConfigFile,
     l: &Listed,
-    (name, run, servo): (&str, &RunDef, ServoSettings),
+    ((name, run), servo): ((Option<&str>, Option<&RunDef>), Option<ServoSettings>),
     one: bool,
     ctx: &RefContext,
     p: &mut Problems,
@@ -330,6 +336,8 @@ fn finger_config(
     let (weights, (points, spacing), reference, (angles, rates), plant) =
         (weights?, window?, validated?, initial?, plant?);
     let (prediction, rejection) = (prediction?, rejection?);
+    // Built only from a file whose shared sections passed too.
+    let (name, run, servo) = (name?, run?, servo?);
     let mut resolved_controller = controller.clone();
     resolved_controller.q = Some(weights.q.clone());
     resolved_controller.r = Some(weights.r.clone());
@@ -364,7 +372,7 @@ fn finger_config(
         initial_rates: rates,
         prefix: ipc.prefix.clone(),
         mode: ipc.mode,
-        wake: ipc.wake,
+        wake: ipc.wake.unwrap_or(Wake::default_for(ipc.mode)),
         spin_margin_ns: (ipc.spin_margin * 1e9).round() as u64,
         peer_timeout: ipc.peer_timeout,
         max_subscribers: ipc.max_subscribers as usize,

@@ -38,6 +38,14 @@ impl std::str::FromStr for Mode {
 }
 
 impl Wake {
+    /// The wake-up of a set whose `ipc.wake` is unset: spin in lockstep, event in realtime.
+    pub fn default_for(mode: Mode) -> Wake {
+        match mode {
+            Mode::Lockstep => Wake::Spin,
+            Mode::Realtime => Wake::Event,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Wake::Event => "event",
@@ -82,8 +90,10 @@ pub struct IpcToml {
     pub prefix: String,
     /// lockstep | realtime.
     pub mode: Mode,
-    /// event | spin | hybrid.
-    pub wake: Wake,
+    /// event | spin | hybrid; unset: spin in lockstep (the run is CPU-bound and ends in
+    /// seconds), event in realtime (no core spent waiting), see [`Wake::default_for`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wake: Option<Wake>,
     /// Hybrid wake-up: seconds before a sample is due that a process stops sleeping and starts
     /// polling, 0 to 1.
     pub spin_margin: f64,
@@ -99,7 +109,7 @@ impl Default for IpcToml {
         IpcToml {
             prefix: "hand".into(),
             mode: Mode::Lockstep,
-            wake: Wake::Event,
+            wake: None,
             spin_margin: 0.0003,
             peer_timeout: 5.0,
             max_subscribers: 8,

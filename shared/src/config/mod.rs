@@ -15,6 +15,7 @@ pub mod finger;
 pub mod hand;
 pub mod ipc;
 mod limits;
+mod parse;
 pub mod plant;
 mod problems;
 pub mod reach;
@@ -65,6 +66,20 @@ pub enum ConfigError {
         path: PathBuf,
         problems: Vec<Problem>,
     },
+}
+
+impl ConfigError {
+    /// The problems this error reports, one per key.
+    pub fn into_problems(self) -> Vec<Problem> {
+        match self {
+            ConfigError::Many { problems, .. } => problems,
+            ConfigError::Invalid { key, message, .. } => vec![Problem { key, message }],
+            other => vec![Problem {
+                key: "(file)".into(),
+                message: other.to_string(),
+            }],
+        }
+    }
 }
 
 fn many(path: &Path, problems: &[Problem]) -> String {
@@ -181,10 +196,13 @@ impl Config {
         if let Some(m) = o.mode {
             self.mode = m;
             self.source.ipc.mode = m;
+            if self.source.ipc.wake.is_none() {
+                self.wake = Wake::default_for(m);
+            }
         }
         if let Some(w) = o.wake {
             self.wake = w;
-            self.source.ipc.wake = w;
+            self.source.ipc.wake = Some(w);
         }
         if let Some(v) = o.variant {
             self.variant = v;
@@ -221,33 +239,28 @@ pub fn load_hand(path: &Path) -> Result<Hand, ConfigError> {
     parse_hand(&text, path, &default_name)
 }
 
-/// Longest message a parse error repeats of the input (a deeply nested value echoes itself).
-const PARSE_MESSAGE_MAX: usize = 2000;
-
 /// Parse and validate the TOML text of one finger; `path` names it in messages (and relative
 /// file names in it start from its directory).
 pub fn parse(text: &str, path: &Path, default_name: &str) -> Result<Config, ConfigError> {
     parse_hand(text, path, default_name)?.select(None, path)
 }
 
-/// Parse and validate the TOML text of a hand.
+/// Parse and validate the TOML text of a hand: every problem at once, the parse errors first,
+/// then those of the sections the rest of the file holds.
 pub fn parse_hand(text: &str, path: &Path, default_name: &str) -> Result<Hand, ConfigError> {
-    let file: ConfigFile = toml::from_str(text).map_err(|e| {
-        let mut message = e.to_string().trim_end().to_string();
-        if message.len() > PARSE_MESSAGE_MAX {
-            let cut = (0..=PARSE_MESSAGE_MAX)
-                .rev()
-                .find(|i| message.is_char_boundary(*i))
-                .unwrap_or(0);
-            message.truncate(cut);
-            message += " …";
+    let parsed = parse::parse_all(text);
+    let mut problems = parsed.problems;
+    let Some(file) = parsed.file else {
+        return Problems::from_list(path, problems).finish(None);
+    };
+    match hand_from_file(file, path, default_name) {
+        Ok(hand) if problems.is_empty() => Ok(hand),
+        Ok(_) => Problems::from_list(path, problems).finish(None),
+        Err(e) => {
+            problems.extend(e.into_problems());
+            Problems::from_list(path, problems).finish(None)
         }
-        ConfigError::Parse {
-            path: path.to_path_buf(),
-            message,
-        }
-    })?;
-    hand_from_file(file, path, default_name)
+    }
 }
 
 /// The built-in default: the thesis' thumb tracking sin t with the `preview` variant.

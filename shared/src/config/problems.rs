@@ -40,6 +40,15 @@ impl Problems {
         }
     }
 
+    /// Problems already found (the parse's), to finish with.
+    pub fn from_list(path: &Path, list: Vec<Problem>) -> Self {
+        Problems {
+            path: path.to_path_buf(),
+            list,
+            scope: String::new(),
+        }
+    }
+
     /// The path of the file (relative names in it are relative to its directory).
     pub fn path(&self) -> &Path {
         &self.path

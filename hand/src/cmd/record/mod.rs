@@ -31,6 +31,10 @@ pub struct RecordArgs {
     /// Output directory (default: runs/record-<prefix>-<UTC time>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out directory that exists and is not empty (files of the same names
+    /// are replaced); without it such a directory is refused.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// How long to wait for the set to publish a state (s), 0 to 3600.
     #[arg(long, default_value_t = 30.0)]
     pub wait: f64,
@@ -40,8 +44,10 @@ pub struct RecordArgs {
     pub zenoh: Option<String>,
 }
 
-/// The joints of the set on `bus`, from its first state (waiting up to `wait`).
-fn first_state(bus: &Bus, wait: f64) -> Result<usize, Failure> {
+/// The joints of the set on `bus`: from its state service's `hand.joints` attribute as soon as
+/// the service exists (so the recorder subscribes before the set's first period), else from its
+/// first state; waiting up to `wait` s.
+fn wait_for_set(bus: &Bus, wait: f64) -> Result<usize, Failure> {
     let (node, _) =
         shared::ipc::named_node(&format!("{}/hand-record-probe", bus.prefix)).map_err(runtime)?;
     let name = bus.service_name(Stream::State);
@@ -52,8 +58,19 @@ fn first_state(bus: &Bus, wait: f64) -> Result<usize, Failure> {
             inlet = Inlet::open_existing(&node, bus, Stream::State, 1).ok();
         }
         if let Some(i) = inlet.as_mut() {
-            if let Some(s) = i.newest().map_err(runtime)? {
-                let n = s.payload().joints as usize;
+            let declared = i
+                .attributes()
+                .into_iter()
+                .find(|(k, _)| k == shared::ipc::ATTR_JOINTS)
+                .and_then(|(_, v)| v.parse::<usize>().ok());
+            let n = match declared {
+                Some(n) => Some(n),
+                None => i
+                    .newest()
+                    .map_err(runtime)?
+                    .map(|s| s.payload().joints as usize),
+            };
+            if let Some(n) = n {
                 if !(1..=shared::model::MAX_JOINTS).contains(&n) {
                     return Err(runtime(anyhow!("{name} carries {n} joints")));
                 }
@@ -65,18 +82,29 @@ fn first_state(bus: &Bus, wait: f64) -> Result<usize, Failure> {
                 "no set publishes on {name} (waited {wait} s): start one with this --prefix and --finger"
             )));
         }
-        std::thread::sleep(Duration::from_millis(10));
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
-/// The recording's directory (`--out`, or runs/<name>-<UTC time>/), created.
+/// Subscribe to every stream of the set as soon as its services all exist (the reference's
+/// may come a moment after the state's), waiting up to `wait` s.
+fn attach(bus: &Bus, out: &Path, joints: usize, wait: f64) -> Result<Recorder, Failure> {
+    let start = Instant::now();
+    loop {
+        match Recorder::attach(bus, out, joints) {
+            Ok(r) => return Ok(r),
+            Err(e) if interrupted() || start.elapsed().as_secs_f64() > wait => {
+                return Err(runtime(e.context("attaching to the set")))
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+}
+
+/// The recording's directory (`--out`, or runs/<name>-<UTC time>/), claimed (one in use is
+/// refused) but not created yet.
 pub fn out_dir(args: &RecordArgs, name: &str) -> Result<PathBuf, Failure> {
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::base::run_dir::run_dir(name));
-    crate::base::run_dir::create(&out)?;
-    Ok(out)
+    crate::base::run_dir::claim(args.out.as_deref(), args.overwrite, name)
 }
 
 /// Check the names and the wait of `hand record`.
@@ -105,12 +133,17 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     }
     let bus = Bus::passive(&args.prefix, &args.finger);
     crate::base::signal::polled()?;
-    let joints = first_state(&bus, args.wait)?;
     let name = format!("record-{}", args.prefix);
     let out = crate::cmd::record::out_dir(&args, &name)?;
+    println!(
+        "waiting for a set on {}/{}/… (up to {} s)",
+        args.prefix, args.finger, args.wait
+    );
+    let joints = wait_for_set(&bus, args.wait)?;
+    crate::base::run_dir::create(&out)?;
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
-    let mut recorder = Recorder::attach(&bus, &out, joints).map_err(runtime)?;
+    let mut recorder = attach(&bus, &out, joints, args.wait)?;
     println!(
         "recording {}/{}/… into {} (Ctrl-C to stop)",
         args.prefix,
@@ -133,7 +166,8 @@ fn report_of(
     let label = RunLabel {
         name,
         finger,
-        reference: "recorded",
+        // What the set tracked was generated elsewhere: hand record does not know it.
+        reference: "external",
         variant: "recorded",
     };
     let wall = started.elapsed().as_secs_f64();

@@ -58,13 +58,14 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
     let endpoint = args.zenoh.clone().unwrap_or_default();
     let config = crate::remote::client_config(&endpoint).map_err(usage)?;
     crate::base::signal::polled()?;
+    let name = format!("record-{}", args.prefix);
+    let out = crate::cmd::record::out_dir(&args, &name)?;
     let what = format!("hand/{}/{}", args.prefix, args.finger);
     let mut set =
         RemoteSet::open(config, &endpoint, &args.prefix, Some(&args.finger)).map_err(runtime)?;
     let (joints, pending) = first(&mut set, args.wait, &what)?;
     let rate = pending.first().map_or(0, |s| s.head.rate_hz);
-    let name = format!("record-{}", args.prefix);
-    let out = crate::cmd::record::out_dir(&args, &name)?;
+    crate::base::run_dir::create(&out)?;
     let bus = Bus::passive(&args.prefix, &args.finger);
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
