@@ -19,6 +19,8 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
         "--warmup",
         "100",
         "--floor",
+        "--rounds",
+        "2",
         "--json",
         json.to_str().unwrap(),
     ]);
@@ -35,14 +37,29 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
     assert_bench_meta(&v, "ipc");
     assert_eq!(v["settings"]["samples"], 2000);
     let cases = v["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 8);
-    let transports: Vec<&str> = cases
+    // The floor in alternation with the project's transport, twice per wake-up, then the rest.
+    assert_eq!(cases.len(), 12);
+    let runs: Vec<String> = cases
         .iter()
-        .map(|c| c["transport"].as_str().unwrap())
+        .map(|c| {
+            format!(
+                "{}/{}",
+                c["transport"].as_str().unwrap(),
+                c["wake"].as_str().unwrap()
+            )
+        })
         .collect();
-    assert_eq!(
-        &transports[..4],
-        ["iceoryx2", "iceoryx2", "iceoryx2-bare", "iceoryx2-bare"]
+    let round = [
+        "iceoryx2/event",
+        "iceoryx2-bare/event",
+        "iceoryx2/spin",
+        "iceoryx2-bare/spin",
+    ];
+    assert_eq!(&runs[..4], round, "{runs:?}");
+    assert_eq!(&runs[4..8], round, "{runs:?}");
+    assert!(
+        out.contains("in alternation") && out.contains("(rounds "),
+        "{out}"
     );
     for c in cases {
         assert_eq!(c["one_way"]["count"], 2000, "{c}");

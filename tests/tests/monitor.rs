@@ -162,10 +162,10 @@ fn monitor_follows_a_live_run_and_quits_cleanly() {
     let dir = scratch("monitor");
     let prefix = format!("mon-{}", std::process::id());
     let cfg = dir.join("c.toml");
-    let text = std::fs::read_to_string(root().join("configs/thumb-sine-preview.toml"))
+    let six = std::fs::read_to_string(root().join("configs/thumb-sine-preview.toml"))
         .unwrap()
         .replace("duration = 10.0", "duration = 6.0");
-    std::fs::write(&cfg, text).unwrap();
+    std::fs::write(&cfg, six).unwrap();
     let (mut monitor, mut master, screen, reader) = start_monitor(&prefix, "thumb");
     // Started before the set: it waits.
     assert!(
@@ -188,8 +188,9 @@ fn monitor_follows_a_live_run_and_quits_cleanly() {
         "monitor did not update"
     );
     assert!(sim.wait().unwrap().success());
-    // The set is gone: the monitor survives and waits again.
-    screen.lock().unwrap().clear();
+    // The set is gone: the monitor survives and waits again. (The terminal's whole output is
+    // kept: the monitor redraws only the cells that change, so a screen rebuilt from part of it
+    // would miss the ones that did not.)
     assert!(
         wait_for(
             &screen,
@@ -199,16 +200,24 @@ fn monitor_follows_a_live_run_and_quits_cleanly() {
         "monitor did not let go"
     );
     // A restarted set, now in lockstep: the monitor attaches again and imposes nothing on it.
+    // The whole 10 s, event wake-up, measured schedule: about a second, as long as a monitor
+    // that tries to attach every 250 ms needs (lockstep's defaults, spin and predicted, run the
+    // 10 s in 0.4 s and can be over before it does).
+    let long = root().join("configs/thumb-sine-preview.toml");
     let again = Command::new(bin("hand"))
         .current_dir(root())
         .args([
             "sim",
+            "--wake",
+            "event",
+            "--schedule",
+            "measured",
             "--mode",
             "lockstep",
             "--prefix",
             &prefix,
             "--config",
-            cfg.to_str().unwrap(),
+            long.to_str().unwrap(),
             "--out",
         ])
         .arg(dir.join("run2"))
@@ -220,8 +229,9 @@ fn monitor_follows_a_live_run_and_quits_cleanly() {
         String::from_utf8_lossy(&again.stderr)
     );
     assert!(
-        wait_for(&screen, "t = 6.00", Duration::from_secs(10)),
-        "monitor did not follow the restarted set"
+        wait_for(&screen, "t = 10.00", Duration::from_secs(10)),
+        "monitor did not follow the restarted set: {}",
+        text(&screen.lock().unwrap())
     );
     master.write_all(b"q").unwrap();
     let status = ended(&mut monitor, "monitor did not quit on q");

@@ -39,9 +39,13 @@ pub struct IpcArgs {
     #[arg(long, default_value_t = 0)]
     pub priority: u8,
     /// Also measure the floor: iceoryx2 bare (its own services, no user header, no checks, no
-    /// events in spin), after the project's transport in the same run (`iceoryx2-bare`).
+    /// events in spin; `iceoryx2-bare`), in alternation with the project's transport.
     #[arg(long)]
     pub floor: bool,
+    /// With --floor: how many times iceoryx2 and iceoryx2-bare run in turn, per wake-up, 1 to
+    /// 20 (each time with --samples round trips; the ratio is given per round and its median).
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
     /// Pin the client to CPU 0 and the peer to CPU 1.
     #[arg(long)]
     pub pin: bool,
@@ -236,6 +240,9 @@ pub fn check(args: &IpcArgs) -> Result<()> {
     if args.samples == 0 {
         return Err(anyhow!("--samples must be at least 1"));
     }
+    if !(1..=20).contains(&args.rounds) {
+        return Err(anyhow!("--rounds must be 1 to 20, got {}", args.rounds));
+    }
     if args.priority > 99 {
         return Err(anyhow!(
             "--priority must be 0 (normal scheduling) or 1 to 99, got {}",
@@ -257,21 +264,35 @@ pub fn check(args: &IpcArgs) -> Result<()> {
     Ok(())
 }
 
+/// The cases in the order they run: with --floor, iceoryx2 and iceoryx2-bare in alternation,
+/// `--rounds` times per wake-up (so a drift of the machine falls on both alike), then the rest.
+fn order(kinds: &[Kind], wakes: &[Wake], args: &IpcArgs) -> Vec<(Kind, Wake)> {
+    let mut out = Vec::new();
+    let paired = |k: &Kind| args.floor && matches!(k, Kind::Iceoryx2 | Kind::Bare);
+    if args.floor {
+        for _ in 0..args.rounds {
+            for &w in wakes {
+                out.push((Kind::Iceoryx2, w));
+                out.push((Kind::Bare, w));
+            }
+        }
+    }
+    for k in kinds.iter().filter(|k| !paired(k)) {
+        for &w in wakes {
+            out.push((*k, w));
+        }
+    }
+    out
+}
+
 pub fn run(args: &IpcArgs) -> Result<IpcReport> {
     check(args)?;
     let meta = crate::meta::BenchMeta::bench("ipc", args);
-    let mut kinds: Vec<Kind> = args
+    let kinds: Vec<Kind> = args
         .transports
         .split(',')
         .map(|s| Kind::parse(s.trim()))
         .collect::<Result<_>>()?;
-    if args.floor && !kinds.contains(&Kind::Bare) {
-        let at = kinds
-            .iter()
-            .position(|k| *k == Kind::Iceoryx2)
-            .map_or(0, |i| i + 1);
-        kinds.insert(at, Kind::Bare);
-    }
     let wakes: Vec<Wake> = args
         .wake
         .split(',')
@@ -301,21 +322,19 @@ pub fn run(args: &IpcArgs) -> Result<IpcReport> {
     println!("{}", own.line);
     let mut scheduling = vec![own.line.clone()];
     let mut cases = Vec::new();
-    for &kind in &kinds {
-        for &wake in &wakes {
-            eprintln!(
-                "  {} / {}: {} round trips after {} warm-up…",
-                kind.name(),
-                wake.name(),
-                args.samples,
-                args.warmup
-            );
-            let case = match args.payload.as_str() {
-                "reference" => run_case::<ReferenceSample>(args, kind, wake, &mut scheduling)?,
-                _ => run_case::<CommandSample>(args, kind, wake, &mut scheduling)?,
-            };
-            cases.push(case);
-        }
+    for (kind, wake) in order(&kinds, &wakes, args) {
+        eprintln!(
+            "  {} / {}: {} round trips after {} warm-up…",
+            kind.name(),
+            wake.name(),
+            args.samples,
+            args.warmup
+        );
+        let case = match args.payload.as_str() {
+            "reference" => run_case::<ReferenceSample>(args, kind, wake, &mut scheduling)?,
+            _ => run_case::<CommandSample>(args, kind, wake, &mut scheduling)?,
+        };
+        cases.push(case);
     }
     for line in scheduling.iter().skip(1) {
         println!("{line}");
@@ -329,6 +348,40 @@ pub fn run(args: &IpcArgs) -> Result<IpcReport> {
 }
 
 impl IpcReport {
+    /// iceoryx2 / iceoryx2-bare one-way, round by round (the cases ran in alternation) and the
+    /// median; empty without the floor.
+    fn floor_ratio(&self, wake: &str) -> String {
+        let of = |t: &str| -> Vec<&Case> {
+            self.cases
+                .iter()
+                .filter(|c| c.transport == t && c.wake == wake)
+                .collect()
+        };
+        let (ours, bare) = (of("iceoryx2"), of("iceoryx2-bare"));
+        if bare.is_empty() {
+            return String::new();
+        }
+        let ratios = |q: fn(&StageSummary) -> f64| -> (String, f64) {
+            let mut r: Vec<f64> = ours
+                .iter()
+                .zip(&bare)
+                .map(|(i, b)| q(&i.one_way) / q(&b.one_way))
+                .collect();
+            let each = r
+                .iter()
+                .map(|x| format!("{x:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            r.sort_by(f64::total_cmp);
+            (each, r.get(r.len() / 2).copied().unwrap_or(f64::NAN))
+        };
+        let (p50, m50) = ratios(|s| s.p50_us);
+        let (p99, m99) = ratios(|s| s.p99_us);
+        format!(
+            "{wake}: iceoryx2 (the project's transport) / iceoryx2-bare (the floor) one-way, in alternation: {m50:.2}× at p50 (rounds {p50}), {m99:.2}× at p99 (rounds {p99})\n"
+        )
+    }
+
     pub fn table(&self) -> String {
         let mut s = format!(
             "{:<13} {:<6} {:>7}  {:>46}  {:>46}\n",
@@ -353,13 +406,7 @@ impl IpcReport {
                     .iter()
                     .find(|c| c.transport == t && c.wake == wake)
             };
-            if let (Some(i), Some(b)) = (find("iceoryx2"), find("iceoryx2-bare")) {
-                s += &format!(
-                    "{wake}: iceoryx2 (the project's transport) / iceoryx2-bare (the floor) one-way: {:.2}× at p50, {:.2}× at p99\n",
-                    i.one_way.p50_us / b.one_way.p50_us,
-                    i.one_way.p99_us / b.one_way.p99_us
-                );
-            }
+            s += &self.floor_ratio(wake);
             if let (Some(i), Some(u)) = (find("iceoryx2"), find("unix-socket")) {
                 s += &format!(
                     "{wake}: unix-socket / iceoryx2 one-way: {:.2}× at p50, {:.2}× at p99\n",

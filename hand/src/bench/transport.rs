@@ -89,6 +89,27 @@ pub const STOP: Marks = (u64::MAX, u64::MAX);
 
 const TIMEOUT: Duration = Duration::from_secs(5);
 
+/// Empty polls of a spinning receive between two reads of the clock (for the timeout): the
+/// loop makes no system call, as iceoryx2's own benchmarks spin.
+const POLLS_PER_CLOCK: u32 = 1024;
+
+/// Spin on `poll` until it has a sample, with no system call (a clock read every
+/// [`POLLS_PER_CLOCK`] empty polls); None after [`TIMEOUT`].
+fn spin_on(mut poll: impl FnMut() -> Result<Option<Marks>>) -> Result<Option<Marks>> {
+    let start = std::time::Instant::now();
+    let mut polls = 0u32;
+    loop {
+        if let Some(m) = poll()? {
+            return Ok(Some(m));
+        }
+        std::hint::spin_loop();
+        polls = polls.wrapping_add(1);
+        if polls.is_multiple_of(POLLS_PER_CLOCK) && start.elapsed() > TIMEOUT {
+            return Ok(None);
+        }
+    }
+}
+
 fn encode(buf: &mut [u8], m: Marks) {
     buf[..8].copy_from_slice(&m.0.to_le_bytes());
     buf[8..16].copy_from_slice(&m.1.to_le_bytes());
@@ -146,15 +167,16 @@ impl<P: Payload> Endpoint for Iox<P> {
         Ok(())
     }
     fn recv(&mut self) -> Result<Option<Marks>> {
+        if self.wake != Wake::Event {
+            let inp = &mut self.inp;
+            return spin_on(|| Ok(inp.newest()?.map(|s| s.payload().marks())));
+        }
         let start = std::time::Instant::now();
         loop {
             if let Some(s) = self.inp.newest()? {
                 return Ok(Some(s.payload().marks()));
             }
-            match self.wake {
-                Wake::Event => self.inp.wait(Duration::from_millis(100))?,
-                Wake::Spin | Wake::Hybrid => std::thread::yield_now(),
-            }
+            self.inp.wait(Duration::from_millis(100))?;
             if start.elapsed() > TIMEOUT {
                 return Ok(None);
             }
@@ -263,23 +285,23 @@ impl<P: Payload> Endpoint for Bare<P> {
         Ok(())
     }
     fn recv(&mut self) -> Result<Option<Marks>> {
+        let receive = |sub: &iceoryx2::port::subscriber::Subscriber<Svc, P, ()>| {
+            sub.receive()
+                .map(|s| s.map(|s| s.payload().marks()))
+                .map_err(|e| anyhow!("receive: {e:?}"))
+        };
+        let Some((_, listener)) = &self.events else {
+            let sub = &self.subscriber;
+            return spin_on(|| receive(sub));
+        };
         let start = std::time::Instant::now();
         loop {
-            if let Some(s) = self
-                .subscriber
-                .receive()
-                .map_err(|e| anyhow!("receive: {e:?}"))?
-            {
-                return Ok(Some(s.payload().marks()));
+            if let Some(m) = receive(&self.subscriber)? {
+                return Ok(Some(m));
             }
-            match &self.events {
-                Some((_, listener)) => {
-                    listener
-                        .timed_wait(|_| {}, Duration::from_millis(100))
-                        .map_err(|e| anyhow!("wait: {e:?}"))?;
-                }
-                None => std::thread::yield_now(),
-            }
+            listener
+                .timed_wait(|_| {}, Duration::from_millis(100))
+                .map_err(|e| anyhow!("wait: {e:?}"))?;
             if start.elapsed() > TIMEOUT {
                 return Ok(None);
             }

@@ -514,7 +514,11 @@ mod documented {
         let start = doc.find(&head).map(|i| i + head.len());
         let start = start.unwrap_or_else(|| panic!("docs/gateway.md has no {stream} block"));
         let end = start + doc[start..].find("```").unwrap();
-        doc[start..end].lines().map(str::to_string).collect()
+        // A column is its first two words (name, type); what follows explains it.
+        doc[start..end]
+            .lines()
+            .map(|l| l.split_whitespace().take(2).collect::<Vec<_>>().join(" "))
+            .collect()
     }
 
     #[test]
