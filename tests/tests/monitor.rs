@@ -114,7 +114,16 @@ fn start_monitor_with(
     std::thread::JoinHandle<()>,
 ) {
     let (master, slave) = pty();
-    let monitor = Command::new(bin("hand"))
+    let mut cmd = Command::new(bin("hand"));
+    // SAFETY: prctl in the child before exec, async-signal-safe: the monitor is killed when
+    // the test's thread ends, so a failed test leaves no monitor polling the CPUs of the next.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    let monitor = cmd
         .arg("monitor")
         .args(args)
         .stdin(Stdio::from(slave.try_clone().unwrap()))
