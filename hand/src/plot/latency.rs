@@ -30,9 +30,8 @@ fn stages(dir: &Path) -> Result<Vec<(&'static str, Vec<f64>)>> {
         .map(|(s, p)| (*s as u64, *p))
         .collect();
     // A state answering a command: its command's publication, matched by sequence number.
-    let answering: Vec<usize> = (0..st.rows)
-        .filter(|&i| st.col("command_seq").is_ok_and(|c| c[i] >= 0.0))
-        .collect();
+    let command_seq = st.col("command_seq")?;
+    let answering: Vec<usize> = (0..st.rows).filter(|&i| command_seq[i] >= 0.0).collect();
     let pick = |name: &str| -> Result<Vec<f64>> {
         let c = st.col(name)?;
         Ok(answering.iter().map(|&i| c[i]).collect())
@@ -42,8 +41,7 @@ fn stages(dir: &Path) -> Result<Vec<(&'static str, Vec<f64>)>> {
         pick("published_ns")?,
         pick("origin_ns")?,
     );
-    let seqs = pick("command_seq")?;
-    let c_of_s: Vec<f64> = seqs
+    let c_of_s: Vec<f64> = pick("command_seq")?
         .iter()
         .map(|s| published.get(&(*s as u64)).copied().unwrap_or(0.0))
         .collect();

@@ -52,8 +52,6 @@ pub enum ConfigError {
         path: PathBuf,
         cause: std::io::Error,
     },
-    #[error("{path}: {message}")]
-    Parse { path: PathBuf, message: String },
     #[error("{path}: {key}: {message}")]
     Invalid {
         path: PathBuf,
