@@ -4,6 +4,7 @@
 //! then only applies the control law, if its reference is k + 1 and its state is within the
 //! tolerances of the prediction (otherwise it solves again and counts it).
 
+use shared::check::{self, Fault};
 use shared::config::Prediction;
 use shared::model::MAX_JOINTS;
 use shared::msg::ReferenceSample;
@@ -44,21 +45,47 @@ pub(crate) struct Plan {
 impl Controller {
     /// After answering `r` at (`q`, `qd`) with `tau`: compute the gains of the next period
     /// ([`Controller::plan`] then [`Controller::solve_ahead`]).
-    pub fn ahead(&mut self, r: &ReferenceSample, q: &[f64], qd: &[f64], tau: &[f64]) {
-        self.plan(r, q, qd, tau);
+    pub fn ahead(
+        &mut self,
+        r: &ReferenceSample,
+        q: &[f64],
+        qd: &[f64],
+        tau: &[f64],
+    ) -> Option<Fault> {
+        let fault = self.plan(r, q, qd, tau);
         self.solve_ahead_with(&mut NoLaps);
+        fault
     }
 
     /// Set up the next period's problem from `r`, answered at (`q`, `qd`) with `tau`: the
     /// state the model predicts one period on and the preview window moved on by one period
     /// (nothing unless [`Controller::computes_ahead`], or after the last period). A few
     /// microseconds; the sample is not needed afterwards. No allocation.
-    pub fn plan(&mut self, r: &ReferenceSample, q: &[f64], qd: &[f64], tau: &[f64]) {
+    ///
+    /// The reference's window is checked here before it is used; a fault is returned when the
+    /// step that answered `r` did not read the window (it answered from gains computed ahead,
+    /// so the rejection is the caller's to count) and nothing is planned: the next step then
+    /// solves in full from its own reference.
+    pub fn plan(
+        &mut self,
+        r: &ReferenceSample,
+        q: &[f64],
+        qd: &[f64],
+        tau: &[f64],
+    ) -> Option<Fault> {
         self.predicted = None;
         self.plan = None;
         self.tracker.discard_gains();
-        if !self.computes_ahead() || r.k >= r.last_k {
-            return;
+        // Only a step answered from gains computed ahead leaves the window unchecked.
+        let unchecked = std::mem::take(&mut self.window_unchecked);
+        if !self.computes_ahead() {
+            return None;
+        }
+        if let Err(fault) = check::reference(r, &self.limits) {
+            return unchecked.then_some(fault);
+        }
+        if r.k >= r.last_k {
+            return None;
         }
         let n = self.joints;
         // The plant sees the torques sent plus the disturbance: predict with its estimate.
@@ -66,12 +93,10 @@ impl Controller {
         for (s, (t, d)) in seen.iter_mut().zip(tau.iter().zip(&self.estimate)).take(n) {
             *s = t + d;
         }
-        let Some((pq, pqd)) = self
+        // No prediction (the model failed there): nothing planned, and nothing rejected.
+        let (pq, pqd) = self
             .tracker
-            .predict(&q[..n], &qd[..n], &seen[..n], self.period)
-        else {
-            return;
-        };
+            .predict(&q[..n], &qd[..n], &seen[..n], self.period)?;
         let points = (r.points as usize).min(r.preview.len());
         shift_window(
             &r.preview[..points],
@@ -91,6 +116,12 @@ impl Controller {
             spacing: r.spacing,
             z_final: r.z_final,
         });
+        None
+    }
+
+    /// Whether a problem is planned ([`Controller::plan`]) and not solved yet.
+    pub fn planned(&self) -> bool {
+        self.plan.is_some()
     }
 
     /// Solve the SDRE of the planned problem and keep its gains for the next step (a failed

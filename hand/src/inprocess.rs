@@ -85,7 +85,9 @@ impl<'c> Chain<'c> {
             diagnostics: out.diagnostics,
             flags: out.flags,
         };
-        self.controller.ahead(r, &p.q, &p.qd, &out.tau);
+        // A window rejected after its command (answered from gains computed ahead) leaves
+        // nothing planned; the next step solves in full and checks its own reference.
+        let _rejected = self.controller.ahead(r, &p.q, &p.qd, &out.tau);
         self.command.k = self.k;
         self.command.tau = out.tau;
         self.plant.step(&self.command)?;

@@ -2,7 +2,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use shared::config::{Config, Mode};
+use shared::config::{Config, Grouping, Mode};
 use shared::ipc::{self, Bus};
 use shared::msg::Source;
 use shared::process::plant_side::PlantSide;
@@ -13,13 +13,20 @@ use shared::process::{
 
 use crate::PlantSim;
 
-/// Run plant-sim for every finger of the hand, each on its own thread (a finger whose
-/// controller fails or leaves stops only its own simulation), until each has simulated its
-/// last period (then linger) or `stop` is set; the first finger's error, if any.
+/// Run plant-sim for every finger of the hand, each on its own thread (or all in one loop:
+/// `supervise.plant_threads = "one"`; either way a finger whose controller fails or leaves
+/// stops only its own simulation), until each has simulated its last period (then linger) or
+/// `stop` is set; the first finger's error, if any.
 pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     let fingers = setup_hand(ProcessKind::PlantSim, args)?;
     if let [(cfg, bus)] = fingers.as_slice() {
         return run_finger(cfg, bus, args, stop);
+    }
+    if fingers
+        .first()
+        .is_some_and(|(c, _)| c.supervise.plant_threads == Grouping::One)
+    {
+        return crate::one_loop::run(&fingers, args, stop);
     }
     let results: Vec<Result<(), ProcError>> = std::thread::scope(|scope| {
         let handles: Vec<_> = fingers
@@ -45,6 +52,17 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     results.into_iter().find(|r| r.is_err()).unwrap_or(Ok(()))
 }
 
+/// Say what a finger's simulation serves.
+pub(crate) fn announce(cfg: &Config, bus: &Bus, cleaned: u64) {
+    tracing::info!(
+        "{} finger, {} mode, services {}/{}/…; reclaimed {cleaned} dead node(s)",
+        cfg.finger_name,
+        cfg.mode.name(),
+        bus.prefix,
+        bus.finger
+    );
+}
+
 /// One finger's simulation: one state per command.
 fn run_finger(
     cfg: &Config,
@@ -54,13 +72,7 @@ fn run_finger(
 ) -> Result<(), ProcError> {
     let (node, cleaned) = ipc::node(bus, ProcessKind::PlantSim)?;
     let mut side = PlantSide::open(&node, bus, cfg, Source::SIMULATED, stop)?;
-    tracing::info!(
-        "{} finger, {} mode, services {}/{}/…; reclaimed {cleaned} dead node(s)",
-        cfg.finger_name,
-        cfg.mode.name(),
-        bus.prefix,
-        bus.finger
-    );
+    announce(cfg, bus, cleaned);
     let command_name = side.commands.name().to_string();
     let last = cfg.steps() as u64;
     let mut plant = PlantSim::new(cfg);

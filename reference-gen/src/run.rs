@@ -62,6 +62,9 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     );
     for f in &ports {
         wait_for_peers_of(f, cfg, stop)?;
+        // Connected now, not on the first period (shared memory mapped under mlockall).
+        f.states.connect()?;
+        f.references.connect()?;
     }
     // Wait for every initial state: the chains are connected and the plant has started.
     for f in &mut ports {
@@ -72,8 +75,17 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
     shared::process::sd::ready("reference-gen");
+    // Each finger's first reference, computed before the loop (then each next one ahead).
+    let mut next: Vec<Box<ReferenceSample>> = ports
+        .iter()
+        .map(|f| {
+            let mut r = Box::new(shared::msg::blank::<ReferenceSample>());
+            f.gen.fill(0, 0, 0, &mut r);
+            r
+        })
+        .collect();
     let guard = LoopGuard::enter();
-    let Some(misses) = publish_all(cfg, &mut ports, stop)? else {
+    let Some(misses) = publish_all(cfg, &mut ports, &mut next, stop)? else {
         return Ok(());
     };
     drop(guard);
@@ -149,10 +161,14 @@ impl PlantWatch {
 }
 
 /// Publish every period's reference of every finger, in lockstep with the plant or on
-/// absolute deadlines; the deadline misses, or None when stopped first.
+/// absolute deadlines; the deadline misses, or None when stopped first. Each finger's next
+/// reference (its preview window: microseconds per finger) is computed ahead, half a period
+/// after the deadline in realtime when the stages of the period are done with the machine, so
+/// at the deadline every finger's is only copied out.
 fn publish_all(
     cfg: &Config,
     fingers: &mut [FingerPorts],
+    next: &mut [Box<ReferenceSample>],
     stop: &AtomicBool,
 ) -> Result<Option<u64>, ProcError> {
     let period_ns = (cfg.period * 1e9).round() as u64;
@@ -182,10 +198,19 @@ fn publish_all(
                 deadline
             }
         };
-        for f in fingers.iter_mut() {
-            let gen = &f.gen;
-            f.references
-                .publish(|r| gen.fill(k, scheduled, misses, r))?;
+        for (f, r) in fingers.iter_mut().zip(next.iter()) {
+            f.references.publish_copy(r, |r| {
+                r.scheduled_ns = scheduled;
+                r.deadline_misses = misses;
+            })?;
+        }
+        if k < last_k {
+            if scheduled != 0 {
+                shared::clock::sleep_until(scheduled + period_ns / 2);
+            }
+            for (f, r) in fingers.iter().zip(next.iter_mut()) {
+                f.gen.fill(k + 1, 0, 0, r);
+            }
         }
     }
     Ok(Some(misses))

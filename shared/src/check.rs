@@ -85,11 +85,28 @@ impl Limits {
         }
     }
 
-    fn point(&self, p: &RefPoint) -> Result<(), Fault> {
+    /// Every point's angles within the limits and its rates and accelerations finite. One
+    /// pass without branches over the window (the check is on the critical path of every
+    /// step): a non-finite number anywhere is the verdict, otherwise an angle out of range.
+    fn points<'a>(&self, points: impl Iterator<Item = &'a RefPoint>) -> Result<(), Fault> {
         let n = self.joints;
-        finite(&p.qd[..n])?;
-        finite(&p.qdd[..n])?;
-        self.angles(&p.q[..n])
+        // 0 x is 0 for a finite x and NaN otherwise; NaN survives the sum.
+        let mut nan = 0.0;
+        let mut inside = true;
+        for p in points {
+            for j in 0..n {
+                let (q, lo, hi) = (p.q[j], self.lo[j], self.hi[j]);
+                nan += q * 0.0 + p.qd[j] * 0.0 + p.qdd[j] * 0.0;
+                inside &= (q >= lo) & (q <= hi);
+            }
+        }
+        if !nan.is_finite() {
+            Err(Fault::NonFinite)
+        } else if !inside {
+            Err(Fault::OutOfRange)
+        } else {
+            Ok(())
+        }
     }
 }
 
@@ -111,14 +128,18 @@ fn joints(got: u32, lim: &Limits) -> Result<(), Fault> {
 
 /// A reference sample: its times, every point of its preview window and z(tf).
 pub fn reference(r: &ReferenceSample, lim: &Limits) -> Result<(), Fault> {
+    reference_header(r, lim)?;
+    lim.points(r.preview[..r.points as usize].iter().chain([&r.z_final]))
+}
+
+/// A reference sample's times and shape, not its window: what a controller answering from
+/// gains computed ahead reads of it (it checks the window in full before the window is used).
+pub fn reference_header(r: &ReferenceSample, lim: &Limits) -> Result<(), Fault> {
     finite(&[r.t, r.tf, r.spacing])?;
     joints(r.joints, lim)?;
     let points = r.points as usize;
     if points == 0 || points > MAX_PREVIEW || r.spacing < 0.0 || r.t < 0.0 {
         return Err(Fault::OutOfRange);
-    }
-    for p in r.preview[..points].iter().chain([&r.z_final]) {
-        lim.point(p)?;
     }
     Ok(())
 }
@@ -230,8 +251,8 @@ mod tests {
         assert_eq!(state(&s, &lim), Err(Fault::OutOfRange));
         s.q[1] = -NO_LIMIT * 0.99;
         assert_eq!(state(&s, &lim), Ok(()));
-        // A point of a reference's window beyond the limits, and one beyond and non-finite:
-        // the window's first fault in order is the verdict.
+        // A point of a reference's window beyond the limits, then another non-finite: a
+        // non-finite number anywhere in the window is the verdict.
         let mut r: ReferenceSample = blank();
         (r.joints, r.points, r.spacing) = (2, 4, 0.01);
         r.preview[0].q[0] = 0.5;

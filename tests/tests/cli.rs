@@ -350,7 +350,7 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(!dir.join("never").exists());
-    // A hand soaks too: every finger's streams summed, one controller per finger.
+    // A hand soaks too: every finger's streams summed, one controller process for the hand.
     std::fs::copy(
         root().join("configs/hand-grasp.csv"),
         dir.join("hand-grasp.csv"),
@@ -370,9 +370,11 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
     let soak: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).unwrap()).unwrap();
     let names = process_names(&soak);
-    for f in ["thumb", "index", "middle", "ring", "little"] {
-        assert!(names.contains(&format!("controller[{f}]")), "{soak}");
-    }
+    assert!(names.contains(&"controller".to_string()), "{soak}");
+    assert!(
+        !names.iter().any(|n| n.starts_with("controller[")),
+        "{soak}"
+    );
     assert!(soak["periods"].as_u64().unwrap() > 1000, "{soak}");
 }
 

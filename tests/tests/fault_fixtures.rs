@@ -137,8 +137,9 @@ fn the_controller_rejects_bad_references() {
     let cfg = config(&dir, false);
     let prefix = format!("fref-{}", std::process::id());
     let (report, _, log) = case("reference", "controller", "plant-sim", &cfg, &prefix, None);
-    // Bad contents are answered with the held torques (failed steps, exit 1); stale and
-    // repeated ones are not answered.
+    // Bad contents are answered with the held torques (failed steps, exit 1), or, when the
+    // period is answered from gains computed ahead, rejected right after the command, before
+    // anything uses them; stale and repeated ones are not answered.
     every_kind_counted(rejected(&log, "references received"), &report["sent"], &log);
 }
 

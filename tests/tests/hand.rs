@@ -1,6 +1,7 @@
 //! The whole hand through the real binaries (docs/architecture.md §1.2): one reference-gen, one
-//! controller per finger, one plant-sim, in lockstep; every finger's trajectory equals its own
-//! single-finger in-process run bit for bit, and the recorded grasp is tracked.
+//! controller process for the hand (or one per finger), one plant-sim, in lockstep; every
+//! finger's trajectory equals its own single-finger in-process run bit for bit, and the
+//! recorded grasp is tracked.
 
 use std::process::Command;
 
@@ -14,21 +15,20 @@ fn hand(args: &[&str]) -> std::process::Output {
     hand_tests::hand_output(args)
 }
 
+/// `hand sim` of the configuration `cfg` on `prefix` into `out`, with `extra` options.
+fn sim(cfg: &str, prefix: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let out = out.to_str().unwrap();
+    let args = ["sim", "--config", cfg, "--prefix", prefix, "--out", out];
+    hand(&[&args[..], extra].concat())
+}
+
 #[test]
 fn the_hand_in_lockstep_equals_each_finger_alone_and_tracks_the_grasp() {
     let dir = scratch("hand");
     let prefix = format!("t-hand-{}", std::process::id());
     let cfg = "configs/hand-grasp.toml";
     let out = dir.join("hand");
-    let o = hand(&[
-        "sim",
-        "--config",
-        cfg,
-        "--prefix",
-        &prefix,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = sim(cfg, &prefix, &out, &[]);
     assert!(o.status.success());
     let total = summary(&out);
     let fingers = ["thumb", "index", "middle", "ring", "little"];
@@ -75,17 +75,25 @@ fn the_hand_in_lockstep_equals_each_finger_alone_and_tracks_the_grasp() {
 }
 
 #[test]
-fn a_hand_of_several_needs_a_finger_where_one_process_serves_one() {
-    // A controller of a hand of several is told which finger; hand sim --finger runs one alone.
+fn a_finger_is_named_among_the_hands_and_hand_sim_runs_one_alone() {
+    // A controller told a finger the hand does not have refuses to start (without --finger it
+    // serves every finger: supervise.controllers = "one"); hand sim --finger runs one alone.
     let o = Command::new(bin("controller"))
-        .args(["--config", "configs/hand-grasp.toml", "--prefix", "never"])
+        .args([
+            "--config",
+            "configs/hand-grasp.toml",
+            "--prefix",
+            "never",
+            "--finger",
+            "toe",
+        ])
         .current_dir(root())
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("5 fingers") && err.contains("--finger"),
+        err.contains("no finger `toe`") && err.contains("thumb, index"),
         "{err}"
     );
     let o = hand(&[
@@ -107,4 +115,84 @@ fn a_hand_of_several_needs_a_finger_where_one_process_serves_one() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no finger `toe`"));
+}
+
+/// Periods of `finger`'s recorded commands in the run `out`.
+fn command_periods(out: &std::path::Path, finger: &str) -> usize {
+    let text = std::fs::read_to_string(out.join(finger).join("command.csv")).unwrap();
+    text.lines().count() - 1
+}
+
+const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
+
+/// The 2 s grasp in `dir` with `supervise` appended; its path.
+fn grasp(dir: &std::path::Path, name: &str, supervise: &str) -> String {
+    let text = std::fs::read_to_string(root().join("configs/hand-grasp.toml"))
+        .unwrap()
+        .replace("duration = 10.0", "duration = 2.0")
+        + supervise;
+    let cfg = dir.join(format!("{name}.toml"));
+    std::fs::write(&cfg, text).unwrap();
+    std::fs::copy(
+        root().join("configs/hand-grasp.csv"),
+        dir.join("hand-grasp.csv"),
+    )
+    .unwrap();
+    cfg.to_str().unwrap().to_string()
+}
+
+/// The grasp `cfg` in realtime (hybrid wake-up): the set's controller processes are
+/// `controllers`, and every finger is answered.
+fn realtime_answers(cfg: &str, prefix: &str, out: &std::path::Path, controllers: &[String]) {
+    let o = sim(
+        cfg,
+        prefix,
+        out,
+        &["--mode", "realtime", "--wake", "hybrid"],
+    );
+    assert!(o.status.success());
+    for finger in FINGERS {
+        let s = summary(&out.join(finger));
+        let seen: Vec<&str> = s["memory"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|m| m["process"].as_str())
+            .filter(|p| p.starts_with("controller"))
+            .collect();
+        assert_eq!(seen, controllers, "{finger}");
+        assert_eq!(s["failed_steps"], 0, "{finger}");
+        // Every finger answered (a loop serving only some would leave the others none).
+        // Eleven processes and threads polling at normal priority on a loaded 2-core machine
+        // lose periods (half of them, measured): not what is tested here.
+        let n = command_periods(out, finger);
+        assert!(n > 200, "{finger}: {n} of 2,001 periods answered");
+    }
+}
+
+/// Both ways of running a hand's controllers and simulations: a controller process per finger
+/// and plant-sim in one loop (`supervise.controllers = "per-finger"`, `plant_threads =
+/// "one"`), and the default, one controller process for the hand and a plant thread per
+/// finger. In lockstep every finger's trajectory equals the finger alone bit for bit (the
+/// default: the test above); in realtime every finger is answered, by its own controller
+/// process or by the hand's.
+#[test]
+fn a_hand_runs_on_a_controller_per_finger_or_one_for_the_hand() {
+    let dir = scratch("hand-layouts");
+    let prefix = format!("t-hand-lay-{}", std::process::id());
+    let per = "\n[supervise]\ncontrollers = \"per-finger\"\nplant_threads = \"one\"\n";
+    let cfg = grasp(&dir, "per-finger", per);
+    let out = dir.join("lockstep");
+    let o = sim(&cfg, &prefix, &out, &[]);
+    assert!(o.status.success());
+    for finger in FINGERS {
+        let alone = dir.join(format!("{finger}-alone"));
+        hand_tests::assert_finger_alone_equals_the_hand(&cfg, finger, &out, &alone);
+    }
+    let each: Vec<String> = FINGERS.iter().map(|f| format!("controller[{f}]")).collect();
+    realtime_answers(&cfg, &prefix, &dir.join("realtime"), &each);
+    let cfg = grasp(&dir, "default", "");
+    realtime_answers(&cfg, &prefix, &dir.join("one"), &["controller".to_string()]);
+    assert!(shared::ipc::services_under(&prefix).unwrap().is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
 }

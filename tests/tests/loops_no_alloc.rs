@@ -68,11 +68,9 @@ static GLOBAL: Counting = Counting;
 /// The counters are global: one set at a time.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// The index on plant-sim or the bridge (with `board`) in `mode`, one second.
 fn run_set(mode: &str, board: Option<BoardKind>) {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let tag = board.map_or("plant".to_string(), |b| format!("{b:?}"));
-    let dir = std::env::temp_dir().join(format!("hand-loops-{mode}-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../configs/index-sine-preview.toml"
@@ -93,6 +91,33 @@ fn run_set(mode: &str, board: Option<BoardKind>) {
             }
         )
     });
+    run_with(mode, &tag, &text, board, 1);
+}
+
+/// The five-finger grasp with one controller process for the hand and plant-sim in one loop
+/// (each one loop stepping every finger), one second.
+fn run_hand(mode: &str) {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs");
+    let text = std::fs::read_to_string(format!("{root}/hand-grasp.toml"))
+        .unwrap()
+        .replace("duration = 10.0", "duration = 1.0")
+        .replace(
+            "variant = \"preview\"",
+            "variant = \"preview\"\nschedule = \"predicted\"",
+        )
+        .replace(
+            "file = \"hand-grasp.csv\"",
+            &format!("file = \"{root}/hand-grasp.csv\""),
+        )
+        + "\n[supervise]\ncontrollers = \"one\"\nplant_threads = \"one\"\n";
+    run_with(mode, "hand", &text, None, 5);
+}
+
+/// The set of the configuration `text` (of `fingers` fingers) in `mode`, its loops counted.
+fn run_with(mode: &str, tag: &str, text: &str, board: Option<BoardKind>, fingers: usize) {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = std::env::temp_dir().join(format!("hand-loops-{mode}-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("c.toml");
     std::fs::write(&cfg, text).unwrap();
     let emulated = board.map(|b| EmulatedBoard::start(b, &dir.join("board.tty")).unwrap());
@@ -120,10 +145,10 @@ fn run_set(mode: &str, board: Option<BoardKind>) {
     });
     let after = IN_LOOPS.load(Ordering::SeqCst);
     let iox = IN_ICEORYX2.load(Ordering::SeqCst) - iox_before;
-    // 1001 periods: 1000 states, 1001 commands and 1001 references published in the loops,
-    // and with the bridge about 50 frames a second of wall time.
+    // 1001 periods: 1000 states, 1001 commands and 1001 references per finger published in
+    // the loops, and with the bridge about 50 frames a second of wall time.
     let frames = emulated.map_or(0, |b| b.snapshot().commands.len());
-    let published = 3002 + frames;
+    let published = 3002 * fingers + frames;
     println!(
         "{mode}: iceoryx2 allocated {iox} times inside the loops for {published} published samples"
     );
@@ -143,12 +168,19 @@ fn run_set(mode: &str, board: Option<BoardKind>) {
         iox <= 2 * published,
         "iceoryx2 allocates more than before: {iox}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn the_project_code_in_the_process_loops_does_not_allocate() {
     run_set("lockstep", None);
     run_set("realtime", None);
+}
+
+#[test]
+fn the_hand_in_one_controller_loop_and_one_plant_loop_does_not_allocate() {
+    run_hand("lockstep");
+    run_hand("realtime");
 }
 
 #[test]

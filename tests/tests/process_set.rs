@@ -174,6 +174,56 @@ fn realtime_sim(prefix: &str, cfg: &Path, wake: &str, out: &Path) -> Output {
     .arg(out))
 }
 
+/// The k column of a recorded stream.
+fn periods(file: &Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(file).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|c| *c == "k").unwrap();
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The set's start-up loses nothing: with SCHED_FIFO and locked memory (where granted), hybrid
+/// and event wake-up, the first reference is answered and the first periods are all recorded.
+/// (The losses this guards against were intermittent: the first references overwritten in the
+/// controller's buffer of one while its first receive mapped memory, or a stall of tens of
+/// milliseconds after a spinning start-up; docs/benchmarks.md.) Spin is left out: three
+/// processes polling at SCHED_FIFO on a machine of two CPUs is the configuration `hand` warns
+/// against, as the kernel's fair server then stops them for tens of milliseconds at any time.
+#[test]
+fn no_period_is_lost_at_start_up() {
+    let _g = serial();
+    let dir = scratch("start-up");
+    let p = prefix("start-up");
+    let text = std::fs::read_to_string(config(&dir, "thumb-sine-preview", 0.1))
+        .unwrap()
+        .replace("period = 0.001", "period = 0.002")
+        + "\n[realtime]\npriority = 10\nlock_memory = true\n";
+    let cfg = dir.join("start-up.toml");
+    std::fs::write(&cfg, text).unwrap();
+    for wake in ["hybrid", "event"] {
+        // A loss at start-up is the set's own, in every run; a loaded machine also stalls the
+        // set now and then, anywhere in a run: of three runs, one must have every first period.
+        let mut seen = Vec::new();
+        let clean = (0..3).any(|run| {
+            let out = dir.join(format!("{wake}-{run}"));
+            let o = realtime_sim(&p, &cfg, wake, &out);
+            assert!(o.status.success(), "{wake}");
+            let commands = periods(&out.join("command.csv"));
+            let states = periods(&out.join("state.csv"));
+            let first = (0..5u64).all(|k| commands.contains(&k) && states.contains(&(k + 1)));
+            seen.push((commands, states));
+            first
+        });
+        assert!(
+            clean,
+            "{wake}: periods 0 to 4 lack a command or the state after it in every run (commands, states): {seen:?}"
+        );
+    }
+}
+
 #[test]
 fn realtime_reports_losses_and_misses() {
     let _g = serial();

@@ -106,8 +106,12 @@ fn a_killed_bridge_is_restarted_after_the_safe_frame_and_goes_on_from_the_last_s
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stdout}{stderr}");
     // The safe frame first, then the restart; the run goes on to its end.
-    let safe = stderr.find("wrote the safe frame").expect("no safe frame");
-    let restarted = stderr.find("restarting it").expect("no restart");
+    let safe = stderr
+        .find("wrote the safe frame")
+        .unwrap_or_else(|| panic!("no safe frame: {stderr}"));
+    let restarted = stderr
+        .find("restarting it")
+        .unwrap_or_else(|| panic!("no restart: {stderr}"));
     assert!(safe > restarted, "{stderr}");
     assert!(
         stderr.contains("twin and outputs resumed from thumb="),
@@ -129,8 +133,10 @@ fn a_killed_bridge_is_restarted_after_the_safe_frame_and_goes_on_from_the_last_s
             .map(|x| x.parse().unwrap())
             .collect()
     };
+    // The kill came once 1,500 lines were written (header included): the restart's gap is
+    // after them (a loaded machine may leave longer gaps before it).
     let rows: Vec<Vec<f64>> = traj[1..].iter().map(row).collect();
-    let gap = rows
+    let gap = rows[1_498..]
         .windows(2)
         .max_by(|a, b| (a[1][0] - a[0][0]).total_cmp(&(b[1][0] - b[0][0])))
         .unwrap();
@@ -146,7 +152,9 @@ fn a_killed_bridge_is_restarted_after_the_safe_frame_and_goes_on_from_the_last_s
     );
     // What the board decoded: the first pulse of each channel after the release and restart
     // is within what re-engaging allows in a frame of the last one before (a bridge started
-    // afresh would write the initial angles' pulse, hundreds of µs away).
+    // afresh would write the initial angles' pulse, hundreds of µs away). The restarted bridge
+    // starts from the last recorded state, up to a frame newer than the last frame the board
+    // got: the pulse may also have moved as far as it moves in a frame of the running sine.
     let frame_rate = shared::config::load(Path::new(&cfg))
         .unwrap()
         .servo
@@ -156,6 +164,8 @@ fn a_killed_bridge_is_restarted_after_the_safe_frame_and_goes_on_from_the_last_s
     let mut last: [Option<f64>; 2] = [None; 2];
     let mut was_released = [false; 2];
     let (mut released, mut resumed) = (0, 0);
+    // The largest step between two running frames of a channel.
+    let mut frame_step = [0.0f64; 2];
     for l in &board[1..] {
         let f: Vec<&str> = l.split(',').collect();
         let (ch, p): (usize, f64) = (f[1].parse().unwrap(), f[2].parse().unwrap());
@@ -164,12 +174,18 @@ fn a_killed_bridge_is_restarted_after_the_safe_frame_and_goes_on_from_the_last_s
             was_released[ch] = true;
             continue;
         }
-        if let (Some(before), true) = (last[ch], was_released[ch]) {
-            resumed += 1;
-            assert!(
-                (p - before).abs() <= ramp,
-                "channel {ch}: {before} µs, released, then {p} µs: more than {ramp} µs"
-            );
+        match (last[ch], was_released[ch]) {
+            (Some(before), true) => {
+                resumed += 1;
+                let allowed = ramp + frame_step[ch];
+                assert!(
+                    (p - before).abs() <= allowed,
+                    "channel {ch}: {before} µs, released, then {p} µs: more than {allowed} µs (a re-engaging step {ramp}, a running frame's {})",
+                    frame_step[ch]
+                );
+            }
+            (Some(before), false) => frame_step[ch] = frame_step[ch].max((p - before).abs()),
+            (None, _) => {}
         }
         was_released[ch] = false;
         last[ch] = Some(p);

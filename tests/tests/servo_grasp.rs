@@ -65,10 +65,26 @@ fn written_pulses(servo_csv: &Path) -> std::collections::HashMap<u64, Vec<f64>> 
     out
 }
 
+/// The watchdog these runs keep: two five-finger sets side by side (this file's tests run in
+/// parallel) on a 2-core machine now and then leave a bridge without the CPU for more than the
+/// default 100 ms (measured with the binaries before and after the change that found it); what
+/// these tests check is the tracking, the lost commands and the clipping. The watchdog itself
+/// is tested in tests/tests/reliability.rs.
+const WATCHDOG: &str = "watchdog = 1.0\n";
+
+/// `cfg` with the [`WATCHDOG`] in its `[servo]` table.
+fn patient(cfg: &str) {
+    let text = std::fs::read_to_string(cfg).unwrap();
+    assert!(text.contains("\n[servo]\n"), "{cfg} has a [servo] table");
+    let text = text.replacen("\n[servo]\n", &format!("\n[servo]\n{WATCHDOG}"), 1);
+    std::fs::write(cfg, text).unwrap();
+}
+
 #[test]
 fn the_grasp_through_the_bridge_equals_the_simulation_and_loses_no_command() {
     let dir = scratch("servo-grasp");
     let cfg = config_copy(&dir, "hand-grasp", 4.0);
+    patient(&cfg);
     std::fs::copy(
         hand_tests::root().join("configs/hand-grasp.csv"),
         dir.join("hand-grasp.csv"),
@@ -88,11 +104,18 @@ fn the_grasp_through_the_bridge_equals_the_simulation_and_loses_no_command() {
             0,
             "{finger}"
         );
+        // One controller answers the hand: in lockstep every step after the first is answered
+        // from gains computed ahead (a period whose gains were not computed before the next
+        // reference came would solve in full, a few ulps off the finger alone).
+        let s = hand_tests::summary(&lockstep.join(finger));
+        assert_eq!(s["ahead_used"], 4000, "{finger}");
+        assert_eq!(s["recomputed"], 0, "{finger}");
     }
     // Realtime in every wake-up (event: the bridge takes every finger's command of every period).
     for wake in ["event", "hybrid", "spin"] {
         let realtime = dir.join(format!("realtime-{wake}"));
         let cfg = config_copy(&dir, "hand-grasp", 4.0);
+        patient(&cfg);
         let text = std::fs::read_to_string(&cfg).unwrap();
         assert!(!text.contains("[ipc]"), "the grasp sets its own [ipc]");
         std::fs::write(&cfg, format!("{text}\n[ipc]\nwake = \"{wake}\"\n")).unwrap();
@@ -170,7 +193,7 @@ fn the_grasp_on_the_default_table_is_refused_and_runs_clipped_when_allowed() {
     let clipped = dir.join("clipped.toml");
     std::fs::write(
         &clipped,
-        format!("{default_table}\n[servo]\nallow_clipping = true\n"),
+        format!("{default_table}\n[servo]\nallow_clipping = true\n{WATCHDOG}"),
     )
     .unwrap();
     let out = dir.join("run");

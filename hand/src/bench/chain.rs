@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, Result};
 use clap::Args;
 use serde::Serialize;
-use shared::config::{self, Fingers, Hand, Mode, Schedule, Wake};
+use shared::config::{self, Fingers, Grouping, Hand, Mode, Schedule, Wake};
 use shared::process::ProcessKind;
 
 use super::beside::{self, GatewayMode};
@@ -41,6 +41,16 @@ pub struct LoopArgs {
     /// configuration's `controller.schedule`). Every wake-up runs with each.
     #[arg(long, value_delimiter = ',')]
     pub schedule: Vec<Schedule>,
+    /// Controller processes to compare for a hand of several fingers, comma separated:
+    /// per-finger, one (default: the configuration's `supervise.controllers`). Every other
+    /// setting runs with each.
+    #[arg(long, value_delimiter = ',')]
+    pub controllers: Vec<Grouping>,
+    /// plant-sim's threads to compare for a hand of several fingers, comma separated:
+    /// per-finger, one (one loop for every finger; default: the configuration's
+    /// `supervise.plant_threads`). Every other setting runs with each.
+    #[arg(long, value_delimiter = ',')]
+    pub plant_threads: Vec<Grouping>,
     /// Gateways to compare, comma separated: off, zenoh, ros2 (default: off). With zenoh a
     /// `hand gateway` republishes the set on Zenoh during the run (ros2: also on ROS 2), at
     /// normal priority; every other setting runs with each, so the table shows what it costs.
@@ -73,6 +83,10 @@ pub struct Trial {
     pub rate_hz: f64,
     pub wake: String,
     pub schedule: String,
+    /// per-finger or one (`supervise.controllers`).
+    pub controllers: String,
+    /// per-finger or one (`supervise.plant_threads`).
+    pub plant_threads: String,
     /// The gateway beside the set: off, zenoh, ros2.
     pub gateway: String,
     /// The gateway's closing line (its counts), when one ran.
@@ -106,6 +120,8 @@ pub struct LoopReport {
 pub struct MaxRate {
     pub wake: String,
     pub schedule: String,
+    pub controllers: String,
+    pub plant_threads: String,
     pub gateway: String,
     pub max_rate_hz: Option<f64>,
 }
@@ -115,16 +131,26 @@ pub struct MaxRate {
 struct Setting {
     wake: Wake,
     schedule: Schedule,
+    controllers: Grouping,
+    plant_threads: Grouping,
     gateway: GatewayMode,
 }
 
 impl Setting {
     /// The trial's name: the wake-up, then `-measured` for that schedule (`predicted` is the
-    /// default), then `-gw-<mode>` with a gateway.
+    /// default), `-per-finger` for a controller process per finger, `-plant-one` for plant-sim
+    /// in one loop (the defaults: one controller process, a plant thread per finger), then
+    /// `-gw-<mode>` with a gateway.
     fn name(&self) -> String {
         let mut n = self.wake.name().to_string();
         if self.schedule == Schedule::Measured {
             n += "-measured";
+        }
+        if self.controllers == Grouping::PerFinger {
+            n += "-per-finger";
+        }
+        if self.plant_threads == Grouping::One {
+            n += "-plant-one";
         }
         if self.gateway != GatewayMode::Off {
             n += &format!("-gw-{}", self.gateway.name());
@@ -152,6 +178,8 @@ fn configure(base: &Hand, args: &LoopArgs, rate: f64, set: Setting) -> Result<Ha
     src.ipc.mode = Mode::Realtime;
     src.ipc.prefix = args.prefix.clone();
     src.controller.schedule = set.schedule;
+    src.supervise.controllers = set.controllers;
+    src.supervise.plant_threads = set.plant_threads;
     if let Some(Fingers::Many(list)) = src.finger.as_mut() {
         for c in list.iter_mut().filter_map(|f| f.controller.as_mut()) {
             c.schedule = set.schedule;
@@ -184,10 +212,12 @@ fn trial(
         ProcessKind::PlantSim
     };
     println!(
-        "== {rate} Hz for {} s, {} wake-up, {} schedule, {plant}, gateway {}",
+        "== {rate} Hz for {} s, {} wake-up, {} schedule, controllers {}, {plant} threads {}, gateway {}",
         cfg.duration,
         set.wake.name(),
         set.schedule.name(),
+        set.controllers.name(),
+        set.plant_threads.name(),
         set.gateway.name()
     );
     let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
@@ -217,6 +247,8 @@ fn trial(
         rate_hz: rate,
         wake: set.wake.name().to_string(),
         schedule: set.schedule.name().to_string(),
+        controllers: set.controllers.name().to_string(),
+        plant_threads: set.plant_threads.name().to_string(),
         gateway: set.gateway.name().to_string(),
         gateway_done,
         plant: plant.to_string(),
@@ -265,6 +297,8 @@ fn resolved(meta: &mut crate::meta::BenchMeta, settings: &[Setting], base: &Hand
     };
     map.insert("wake".into(), names(&|s| s.wake.name()));
     map.insert("schedule".into(), names(&|s| s.schedule.name()));
+    map.insert("controllers".into(), names(&|s| s.controllers.name()));
+    map.insert("plant_threads".into(), names(&|s| s.plant_threads.name()));
     map.insert("gateway".into(), names(&|s| s.gateway.name()));
     let config = match &args.config {
         Some(p) => p.display().to_string(),
@@ -298,6 +332,16 @@ fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
     } else {
         args.schedule.clone()
     };
+    let or_default = |list: &Vec<Grouping>, default: Grouping| {
+        if list.is_empty() {
+            vec![default]
+        } else {
+            list.clone()
+        }
+    };
+    let supervise = &base.fingers[0].supervise;
+    let controllers = or_default(&args.controllers, supervise.controllers);
+    let plants = or_default(&args.plant_threads, supervise.plant_threads);
     let gateways = if args.gateway.is_empty() {
         vec![GatewayMode::Off]
     } else {
@@ -306,16 +350,25 @@ fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
     let mut settings = Vec::new();
     for wake in wakes {
         for &schedule in &schedules {
-            for &gateway in &gateways {
-                settings.push(Setting {
-                    wake,
-                    schedule,
-                    gateway,
-                });
+            for (&controllers, &plant_threads) in pairs(&controllers, &plants) {
+                for &gateway in &gateways {
+                    settings.push(Setting {
+                        wake,
+                        schedule,
+                        controllers,
+                        plant_threads,
+                        gateway,
+                    });
+                }
             }
         }
     }
     settings
+}
+
+/// Every pair of `a` and `b`.
+fn pairs<'a, A, B>(a: &'a [A], b: &'a [B]) -> impl Iterator<Item = (&'a A, &'a B)> {
+    a.iter().flat_map(move |x| b.iter().map(move |y| (x, y)))
 }
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
@@ -354,12 +407,14 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
             max_rates.push(MaxRate {
                 wake: set.wake.name().to_string(),
                 schedule: set.schedule.name().to_string(),
+                controllers: set.controllers.name().to_string(),
+                plant_threads: set.plant_threads.name().to_string(),
                 gateway: set.gateway.name().to_string(),
                 max_rate_hz: found,
             });
         }
     }
-    print_trials(args, &trials, &max_rates);
+    super::loop_table::print_trials(args, &trials, &max_rates);
     Ok(LoopReport {
         meta,
         machine,
@@ -371,67 +426,6 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
         trials,
         max_rates,
     })
-}
-
-/// The table of every trial (a row per finger for a hand of several), and the highest clean
-/// rate per wake-up when searched.
-fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
-    println!("rate [Hz]  wake-up  schedule   gateway  finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
-    for t in trials {
-        let rows: Vec<&Report> = if t.fingers.is_empty() {
-            vec![&t.report]
-        } else {
-            t.fingers.iter().collect()
-        };
-        for r in rows {
-            print_row(args, t, r);
-        }
-    }
-    for m in max_rates {
-        match m.max_rate_hz {
-            Some(r) => println!(
-                "{} wake-up, {} schedule, gateway {}: highest rate with no deadline miss and no loss: {r} Hz",
-                m.wake, m.schedule, m.gateway
-            ),
-            None => println!(
-                "{} wake-up, {} schedule, gateway {}: no rate from {} Hz up passed",
-                m.wake, m.schedule, m.gateway, args.rate
-            ),
-        }
-    }
-}
-
-/// One finger's row of a trial: its own misses and losses, the trial's verdict.
-fn print_row(args: &LoopArgs, t: &Trial, r: &Report) {
-    let stage = |name: &str| {
-        r.latency
-            .iter()
-            .find(|s| s.stage == name)
-            .map_or((f64::NAN, f64::NAN, f64::NAN), |s| {
-                (s.p50_us, s.p99_us, s.max_us)
-            })
-    };
-    let (p50, p99, max) = stage("end to end");
-    let serial = if args.emulated_board {
-        let (s50, _, smax) = stage("bridge serial write");
-        format!("{s50:.1} / {smax:.1}")
-    } else {
-        "—".to_string()
-    };
-    let misses: u64 = r.streams.iter().map(|s| s.deadline_misses).sum();
-    let lost: u64 = r.streams.iter().map(|s| s.lost + s.lost_by_consumer).sum();
-    println!(
-        "{:>9}  {:>7}  {:>9}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
-        t.rate_hz,
-        t.wake,
-        t.schedule,
-        t.gateway,
-        r.summary.finger,
-        t.passed,
-        misses,
-        lost,
-        format!("{p50:.1} / {p99:.1} / {max:.1}")
-    );
 }
 
 /// One run at `--rate`, or (`--find-max-rate`) the search; the highest passing rate.

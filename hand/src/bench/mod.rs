@@ -4,7 +4,9 @@
 pub mod beside;
 pub mod chain;
 pub mod ipc;
+mod loop_table;
 pub mod peer;
+pub mod period;
 pub mod scale;
 pub mod step;
 pub mod transport;
@@ -28,7 +30,8 @@ pub enum BenchWhat {
     /// misses, lost samples; `--find-max-rate` searches the highest clean rate.
     Loop(chain::LoopArgs),
     /// Where a controller step spends its time, part by part, at the states of a real run,
-    /// for the `measured` and `predicted` schedules.
+    /// for the `measured` and `predicted` schedules, and the controller's whole period
+    /// through its iceoryx2 ports.
     Step(step::StepArgs),
     /// How the cost grows: the step against joints, lockstep throughput against fingers, and
     /// the highest clean realtime rate of the hand, with a figure of each.

@@ -61,16 +61,27 @@ pub struct Profile {
     pub ahead: Option<PartTime>,
 }
 
+/// The controller's whole period through its ports, in one process (`bench::period`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PeriodProfile {
+    pub name: String,
+    pub schedule: String,
+    /// Receive the reference, receive the state, the step, publish the command, and the period.
+    pub parts: Vec<PartTime>,
+}
+
 #[derive(Debug, Serialize)]
 pub struct StepReport {
     #[serde(flatten)]
     pub meta: crate::meta::BenchMeta,
     pub machine: Machine,
     pub profiles: Vec<Profile>,
+    /// Per configuration, the controller's period through iceoryx2 with `predicted`.
+    pub periods: Vec<PeriodProfile>,
 }
 
 /// Histograms of nanoseconds, one per part and one for the sum.
-struct Times {
+pub(super) struct Times {
     parts: Vec<hdrhistogram::Histogram<u64>>,
     total: hdrhistogram::Histogram<u64>,
 }
@@ -92,7 +103,7 @@ impl Times {
         self.total
             .saturating_record(clock.ns.iter().sum::<u64>().max(1));
     }
-    fn time(h: &hdrhistogram::Histogram<u64>, part: &str) -> PartTime {
+    pub(super) fn time(h: &hdrhistogram::Histogram<u64>, part: &str) -> PartTime {
         PartTime {
             part: part.to_string(),
             median_us: h.value_at_quantile(0.5) as f64 / 1e3,
@@ -149,7 +160,7 @@ pub fn profile(cfg: &Config, schedule: Schedule, periods: usize, repeat: usize) 
             step.record(&clock);
             if c.computes_ahead() {
                 let mut clock = PartClock::start();
-                c.plan(r, &row.q, &row.qd, &out.tau);
+                let _rejected = c.plan(r, &row.q, &row.qd, &out.tau);
                 clock.lap(Part::Predict);
                 c.solve_ahead_with(&mut clock);
                 ahead.record(&clock);
@@ -190,7 +201,7 @@ pub fn run(args: &StepArgs) -> Result<StepReport, crate::base::failure::Failure>
     let meta = crate::meta::BenchMeta::bench("step", args);
     let machine = machine::describe();
     println!("{}", machine.line());
-    let mut profiles = Vec::new();
+    let (mut profiles, mut periods) = (Vec::new(), Vec::new());
     for cfg in configs(args)? {
         for schedule in [Schedule::Measured, Schedule::Predicted] {
             let p = profile(&cfg, schedule, args.periods, args.repeat)
@@ -198,12 +209,33 @@ pub fn run(args: &StepArgs) -> Result<StepReport, crate::base::failure::Failure>
             print_profile(&p, args);
             profiles.push(p);
         }
+        let parts =
+            super::period::profile(&cfg, args.periods).map_err(crate::base::failure::runtime)?;
+        let p = PeriodProfile {
+            name: cfg.name.clone(),
+            schedule: Schedule::Predicted.name().to_string(),
+            parts,
+        };
+        print_period(&p, args);
+        periods.push(p);
     }
     Ok(StepReport {
         meta,
         machine,
         profiles,
+        periods,
     })
+}
+
+fn print_period(p: &PeriodProfile, args: &StepArgs) {
+    println!(
+        "{}, the controller's period through iceoryx2 in one process, {} schedule, {} periods:",
+        p.name, p.schedule, args.periods
+    );
+    println!("  part               median [µs]  p99 [µs]");
+    for t in &p.parts {
+        println!("  {:<18} {:>11.2} {:>9.2}", t.part, t.median_us, t.p99_us);
+    }
 }
 
 fn print_profile(p: &Profile, args: &StepArgs) {

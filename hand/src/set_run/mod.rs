@@ -7,7 +7,7 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context};
-use shared::config::{Config, Hand};
+use shared::config::{Config, Grouping, Hand, Mode, Wake};
 use shared::ipc::Bus;
 use shared::process::{ProcArgs, ProcessKind};
 
@@ -70,7 +70,8 @@ pub fn own_prefix(cfg: &Config) -> Result<PrefixLock, Failure> {
 
 pub use crate::base::run_dir::finger_dir;
 
-/// The processes of a hand's set: the plant, one controller per finger, reference-gen.
+/// The processes of a hand's set: the plant, one controller per finger (or one for the hand:
+/// `supervise.controllers = "one"`), reference-gen.
 fn members(
     hand: &Hand,
     plant: ProcessKind,
@@ -81,6 +82,16 @@ fn members(
     plant_args.port = port;
     let mut specs = vec![(Member::of(plant), plant_args)];
     let several = hand.fingers.len() > 1;
+    let one = hand
+        .fingers
+        .first()
+        .is_some_and(|c| c.supervise.controllers == Grouping::One);
+    if several && one {
+        // No --finger: the controller serves every finger of the hand.
+        specs.push((Member::of(ProcessKind::Controller), common.clone()));
+        specs.push((Member::of(ProcessKind::ReferenceGen), common.clone()));
+        return specs;
+    }
     for f in &hand.fingers {
         let mut args = common.clone();
         let finger = several.then(|| f.finger_name.clone());
@@ -95,6 +106,28 @@ fn members(
     }
     specs.push((Member::of(ProcessKind::ReferenceGen), common.clone()));
     specs
+}
+
+/// Warn of controllers and plants that would poll without sleeping (spin in realtime, spin
+/// or hybrid in lockstep) at SCHED_FIFO on too few CPUs (docs/process-set.md).
+fn warn_of_polling(hand: &Hand, cfg: &Config, plant: ProcessKind) {
+    let polling =
+        cfg.wake == Wake::Spin || (cfg.mode == Mode::Lockstep && cfg.wake == Wake::Hybrid);
+    if let Some(w) = polling
+        .then(|| {
+            let n = hand.fingers.len();
+            let each = |g: Grouping| if g == Grouping::One { 1 } else { n };
+            let plants = match plant {
+                ProcessKind::PlantSim => each(cfg.supervise.plant_threads),
+                _ => 1, // the bridge: one loop for the hand
+            };
+            let controllers = each(cfg.supervise.controllers);
+            cfg.source.realtime.spin_warning(controllers, plants, plant)
+        })
+        .flatten()
+    {
+        eprintln!("hand: warning: {w}");
+    }
 }
 
 /// As [`processes`] with `plant` in the plant's place (plant-sim or the servo bridge, with
@@ -117,9 +150,9 @@ pub fn processes_with(
         .iter()
         .map(|f| crate::meta::Meta::now(f, f.mode.name()))
         .collect();
-    // With the servo bridge, its frames too.
-    let servo = plant == ProcessKind::ServoBridge;
+    let servo = plant == ProcessKind::ServoBridge; // then its frames are recorded too
     shared::ipc::set_node_timeout(Duration::from_secs_f64(cfg.peer_timeout));
+    warn_of_polling(hand, cfg, plant);
     let mut recorders = open_recorders(hand, out, servo)?;
     crate::base::signal::polled()?;
     let mut common = ProcArgs::new(cfg_path);

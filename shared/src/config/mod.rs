@@ -37,7 +37,7 @@ pub use reference::ReferenceToml;
 pub use rejection::{Disturbance, Rejection};
 pub use run::RunToml;
 pub use servo::{FeedbackSolve, ServoSettings, ServoToml, Silence};
-pub use supervise::{Restart, SuperviseToml};
+pub use supervise::{Grouping, Restart, SuperviseToml};
 
 use crate::model::Finger;
 use crate::reference::Reference;

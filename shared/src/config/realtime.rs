@@ -85,6 +85,39 @@ impl RealtimeToml {
     }
 }
 
+impl RealtimeToml {
+    /// Why a set whose controllers and plants poll without sleeping (`controllers` processes
+    /// or threads of the one, `plants` of the other) should not: at SCHED_FIFO on no more CPUs than there are of them they starve every
+    /// normal task, and the kernel (its fair server; RT throttling before Linux 6.12) then stops
+    /// every real-time process for up to 50 ms a second (measured: docs/process-set.md).
+    pub fn spin_warning(
+        &self,
+        controllers: usize,
+        plants: usize,
+        plant: ProcessKind,
+    ) -> Option<String> {
+        let mut spinners = 0;
+        let mut cpus = std::collections::BTreeSet::new();
+        let mut anywhere = false;
+        for (kind, n) in [(ProcessKind::Controller, controllers), (plant, plants)] {
+            let req = self.request(kind);
+            if req.priority.is_some_and(|p| p > 0) {
+                spinners += n;
+                match req.cpus {
+                    Some(c) => cpus.extend(c),
+                    None => anywhere = true,
+                }
+            }
+        }
+        let n = if anywhere { machine_cpus() } else { cpus.len() };
+        (spinners > 0 && spinners >= n).then(|| {
+            format!(
+                "{spinners} process(es) poll without sleeping at SCHED_FIFO on {n} CPU(s): they starve every normal task, and the kernel then stops every real-time process for up to 50 ms a second; use ipc.wake = \"hybrid\" (realtime), or a CPU per polling process and one more"
+            )
+        })
+    }
+}
+
 /// CPUs this machine has (configured, online or not).
 fn machine_cpus() -> usize {
     let n = nix::unistd::sysconf(nix::unistd::SysconfVar::_NPROCESSORS_CONF);
@@ -128,5 +161,46 @@ impl RealtimeToml {
                 );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polling_at_sched_fifo_on_too_few_cpus_is_warned_of() {
+        let plant = ProcessKind::PlantSim;
+        let mut rt = RealtimeToml::default();
+        assert_eq!(
+            rt.spin_warning(5, 5, plant),
+            None,
+            "normal scheduling: no warning"
+        );
+        rt.priority = Some(80);
+        rt.cpus = Some(vec![0, 1]);
+        let w = rt
+            .spin_warning(1, 1, plant)
+            .expect("2 polling processes on 2 CPUs");
+        assert!(
+            w.contains("2 process(es)") && w.contains("on 2 CPU(s)"),
+            "{w}"
+        );
+        rt.cpus = Some(vec![0, 1, 2]);
+        assert_eq!(
+            rt.spin_warning(1, 1, plant),
+            None,
+            "a CPU left for the system"
+        );
+        // Only the SCHED_FIFO ones count: the plant at normal priority.
+        rt.plant_sim = Some(RtRequest {
+            priority: Some(0),
+            ..RtRequest::default()
+        });
+        rt.cpus = Some(vec![0]);
+        let w = rt
+            .spin_warning(1, 1, plant)
+            .expect("the controller alone on one CPU");
+        assert!(w.contains("1 process(es)"), "{w}");
     }
 }

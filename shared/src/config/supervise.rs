@@ -27,6 +27,44 @@ impl Restart {
     }
 }
 
+/// How a hand's fingers are grouped: the controllers into processes
+/// (`supervise.controllers`), plant-sim's simulations into threads (`supervise.plant_threads`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum Grouping {
+    /// One per finger: a finger's that fails or is killed stops (or, for a controller with
+    /// `restart = "on-failure"`, restarts) alone.
+    PerFinger,
+    /// One for the hand, one loop serving every finger as its sample comes: fewer to wake
+    /// each period; a failure of the process is every finger's (a step that fails still holds
+    /// only its own finger's torques, a finger whose controller leaves stops only its
+    /// simulation).
+    #[default]
+    One,
+}
+
+impl Grouping {
+    pub fn name(self) -> &'static str {
+        match self {
+            Grouping::PerFinger => "per-finger",
+            Grouping::One => "one",
+        }
+    }
+}
+
+impl std::str::FromStr for Grouping {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "per-finger" => Ok(Grouping::PerFinger),
+            "one" => Ok(Grouping::One),
+            _ => Err(format!(
+                "unknown grouping `{s}`; expected per-finger or one"
+            )),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SuperviseToml {
@@ -34,6 +72,13 @@ pub struct SuperviseToml {
     pub restart: Restart,
     /// Restarts allowed in any 60 s; one more ends the run. 1 to 60.
     pub max_restarts_per_minute: u32,
+    /// `one` (default) or `per-finger`: one controller process for the hand (half the
+    /// end-to-end latency of a five-finger hand at 1 kHz, docs/benchmarks.md), or one per
+    /// finger (a hand of one finger has one either way).
+    pub controllers: Grouping,
+    /// `per-finger` (default) or `one`: plant-sim simulates each finger on a thread of its
+    /// own, or every finger in one loop.
+    pub plant_threads: Grouping,
 }
 
 impl Default for SuperviseToml {
@@ -41,6 +86,8 @@ impl Default for SuperviseToml {
         SuperviseToml {
             restart: Restart::Never,
             max_restarts_per_minute: 3,
+            controllers: Grouping::One,
+            plant_threads: Grouping::PerFinger,
         }
     }
 }

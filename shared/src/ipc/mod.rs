@@ -7,15 +7,13 @@ use std::fmt::Debug;
 use std::time::Duration;
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use thiserror::Error;
 
-use crate::clock::monotonic_ns;
 use crate::config::Wake;
 use crate::msg::Stamp;
 
@@ -96,6 +94,8 @@ pub use attributes::{attributes_of, ATTR_JOINTS, ATTR_LAYOUT, ATTR_PERIOD, ATTR_
 
 mod inspect;
 mod node;
+mod outlet;
+pub use outlet::Outlet;
 mod peers;
 mod trust;
 pub use peers::{wait_for_peers, Probe};
@@ -197,91 +197,6 @@ fn wait_for_the_living(
     iceoryx2::port::BackpressureAction::Retry
 }
 
-/// The sending end of a stream.
-pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
-    name: String,
-    service: PubSub<T>,
-    publisher: Publisher<Svc, T, Stamp>,
-    notifier: Notifier<Svc>,
-    seq: u64,
-}
-
-impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
-    pub fn open(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<Self, IpcError> {
-        let name = bus.service_name(stream);
-        let service = open_pubsub::<T>(node, bus, stream)?;
-        let strategy = if bus.lossless {
-            BackpressureStrategy::RetryUntilDelivered
-        } else {
-            BackpressureStrategy::DiscardData
-        };
-        let publisher = service
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .backpressure_strategy(strategy)
-            .set_backpressure_handler(wait_for_the_living)
-            .create()
-            .map_err(|e| svc_err(&name, "cannot create the publisher", e))?;
-        let notifier = open_event(node, bus, stream)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| svc_err(&name, "cannot create the notifier", e))?;
-        Ok(Outlet {
-            name,
-            service,
-            publisher,
-            notifier,
-            seq: 0,
-        })
-    }
-
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
-    /// Subscribers currently connected.
-    pub fn subscribers(&self) -> usize {
-        self.service.dynamic_config().number_of_subscribers()
-    }
-
-    /// Loan a sample, default it in place, let `fill` write the payload in place, stamp it and
-    /// send it, then wake the listeners. Returns the sequence number used.
-    pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, IpcError> {
-        let t = Transport::enter();
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| svc_err(&self.name, "cannot loan a sample", e))?;
-        drop(t);
-        // SAFETY: placement_default initialises every field of the payload in place (the types
-        // are plain old data); only then is the sample marked initialised.
-        let mut sample = unsafe {
-            T::placement_default(sample.payload_mut().as_mut_ptr());
-            sample.assume_init()
-        };
-        fill(sample.payload_mut());
-        let _t = Transport::enter();
-        let seq = self.seq;
-        *sample.user_header_mut() = Stamp {
-            seq,
-            published_ns: monotonic_ns(),
-        };
-        sample
-            .send()
-            .map_err(|e| svc_err(&self.name, "cannot send", e))?;
-        self.seq += 1;
-        self.notifier
-            .notify()
-            .map_err(|e| svc_err(&self.name, "cannot notify", e))?;
-        Ok(seq)
-    }
-
-    /// Samples sent so far.
-    pub fn sent(&self) -> u64 {
-        self.seq
-    }
-}
-
 /// A sample received from a stream, with its stamp.
 pub type Received<T> = Sample<Svc, T, Stamp>;
 
@@ -304,6 +219,8 @@ pub struct Inlet<T: Debug + ZeroCopySend + 'static> {
     pub out_of_order: u64,
     /// Whose samples are taken (everyone's unless [`Inlet::trust_only`]).
     trust: trust::Trust,
+    /// A buffer of one sample: the newest is the one pending.
+    single: bool,
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
@@ -392,11 +309,22 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             lost: 0,
             out_of_order: 0,
             trust: trust::Trust::default(),
+            single: buffer <= 1,
         })
     }
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// Connect to every publisher there is now (what the first receive would do): opening the
+    /// connections maps the publishers' shared memory, milliseconds under `mlockall`. A loop
+    /// that first did it on its first receive lost the first samples to it (a buffer of one
+    /// is overwritten by the next sample in the meantime), so it belongs in the set-up.
+    pub fn connect(&self) -> Result<(), IpcError> {
+        self.subscriber
+            .update_connections()
+            .map_err(|e| svc_err(&self.name, "cannot connect to the publishers", e))
     }
 
     /// Publishers currently connected.
@@ -439,6 +367,11 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
 
     /// Receive everything pending and return the newest sample (older ones are released).
     pub fn newest(&mut self) -> Result<Option<Sample<Svc, T, Stamp>>, IpcError> {
+        if self.single {
+            // At most one sample is pending: no second, empty receive to find that out (it
+            // costs the connection update and the queue read on every period).
+            return self.oldest();
+        }
         let mut newest = None;
         while let Some(s) = self.oldest()? {
             newest = Some(s);

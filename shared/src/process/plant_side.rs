@@ -92,6 +92,9 @@ impl PlantSide {
             cfg,
             stop,
         )?;
+        // Connected now, not on the first period (shared memory mapped under mlockall).
+        commands.connect()?;
+        states.connect()?;
         let publisher = commands.publisher();
         Ok(PlantSide {
             commands,

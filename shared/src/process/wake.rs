@@ -11,6 +11,14 @@ use crate::ipc::{Inlet, IpcError};
 /// Longest a wait blocks before the loop looks at its stop flag again.
 pub const WAIT_SLICE: Duration = Duration::from_millis(10);
 
+/// A realtime spin or hybrid loop's poll while no sample is expected yet (before the first one, or
+/// after a peer restarted): a short sleep, not a spin. Spinning processes at SCHED_FIFO that
+/// outnumber the cores starve every normal task for as long as they spin (the whole start-up,
+/// while the set connects); the kernel's fair server (or RT throttling on older kernels) then
+/// takes the CPUs from every real-time task for tens of milliseconds at once, which is how
+/// the first periods of a run were lost. The first sample costs at most this much more.
+pub const IDLE_POLL: Duration = Duration::from_micros(50);
+
 /// One poll of a spinning wait: let another runnable process have the core first, since a
 /// machine with fewer cores than spinning processes would otherwise stall the chain.
 #[inline]
@@ -26,6 +34,10 @@ pub struct Waker {
     margin_ns: u64,
     /// When the next sample is due (CLOCK_MONOTONIC ns; 0: not known, poll at once).
     due_ns: u64,
+    /// Hybrid: slept to the margin of an expected sample, polling until it comes.
+    polling: bool,
+    /// Realtime: with nothing expected, poll in [`IDLE_POLL`] sleeps (lockstep polls at once).
+    idle_sleeps: bool,
 }
 
 impl Waker {
@@ -34,6 +46,8 @@ impl Waker {
             wake: cfg.wake,
             margin_ns: cfg.spin_margin_ns,
             due_ns: 0,
+            polling: false,
+            idle_sleeps: cfg.mode == crate::config::Mode::Realtime,
         }
     }
 
@@ -47,6 +61,7 @@ impl Waker {
     #[inline]
     pub fn expect(&mut self, due_ns: u64) {
         self.due_ns = due_ns;
+        self.polling = false;
     }
 
     /// When a hybrid wait would stop sleeping, if it would sleep at all.
@@ -64,7 +79,12 @@ impl Waker {
         match self.wake {
             Wake::Event => inlet.wait(WAIT_SLICE),
             Wake::Spin => {
-                pause();
+                // Spin once a sample is expected; before the first one, poll in sleeps.
+                if self.due_ns != 0 || !self.idle_sleeps {
+                    pause();
+                } else {
+                    std::thread::sleep(IDLE_POLL);
+                }
                 Ok(())
             }
             Wake::Hybrid => {
@@ -77,10 +97,15 @@ impl Waker {
                     if wake_at <= slice_end {
                         // Slept to the margin: poll from here until the sample arrives.
                         self.due_ns = 0;
+                        self.polling = true;
                     }
                     return Ok(());
                 }
-                pause();
+                if self.polling || !self.idle_sleeps {
+                    pause();
+                } else {
+                    std::thread::sleep(IDLE_POLL);
+                }
                 Ok(())
             }
         }
@@ -111,6 +136,8 @@ mod tests {
             wake,
             margin_ns,
             due_ns: 0,
+            polling: false,
+            idle_sleeps: true,
         }
     }
 

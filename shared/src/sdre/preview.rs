@@ -140,13 +140,16 @@ fn fold<const N: usize>(
 /// One segment's weights in balanced coordinates on the point data [z0, v0, z1, v1] of its two
 /// ends: the a side from HA_k = M_kᵀ diag(t∘q), the b side from HB_k = M_k diag(1/t) D diag(q)
 /// applied to the reflected segment. Folding the Hermite and reflection maps into the weights
-/// once per step leaves four matrix-vector products per segment and side.
+/// once per step leaves matrix-vector products per segment and side.
 struct SegmentWeights<const N: usize> {
     e: SMatrix<f64, N, N>,
     et: SMatrix<f64, N, N>,
     pa: [SMatrix<f64, N, N>; 4],
     pb: [SMatrix<f64, N, N>; 4],
 }
+
+/// A point's data for the recursions: the state z = [q1, q̇1, …] and v = h ż = h [q̇1, q̈1, …].
+type Point<const N: usize> = (SVector<f64, N>, SVector<f64, N>);
 
 impl<const N: usize> SegmentWeights<N> {
     /// Weights of a segment integrated over λh of its length h.
@@ -167,14 +170,65 @@ impl<const N: usize> SegmentWeights<N> {
         }
     }
 
+    /// The a side's weights on a segment's first point.
     #[inline]
-    fn a(&self, y: [&SVector<f64, N>; 4]) -> SVector<f64, N> {
-        self.pa[0] * y[0] + self.pa[1] * y[1] + self.pa[2] * y[2] + self.pa[3] * y[3]
+    fn a_lo(&self, y: &Point<N>) -> SVector<f64, N> {
+        self.pa[0] * y.0 + self.pa[1] * y.1
     }
 
     #[inline]
-    fn b(&self, y: [&SVector<f64, N>; 4]) -> SVector<f64, N> {
-        self.pb[0] * y[0] + self.pb[1] * y[1] + self.pb[2] * y[2] + self.pb[3] * y[3]
+    fn a(&self, y0: &Point<N>, y1: &Point<N>) -> SVector<f64, N> {
+        self.a_lo(y0) + self.pa[2] * y1.0 + self.pa[3] * y1.1
+    }
+
+    /// The b side's weights on a segment's last point.
+    #[inline]
+    fn b_hi(&self, y: &Point<N>) -> SVector<f64, N> {
+        self.pb[2] * y.0 + self.pb[3] * y.1
+    }
+
+    #[inline]
+    fn b(&self, y0: &Point<N>, y1: &Point<N>) -> SVector<f64, N> {
+        self.pb[0] * y0.0 + self.pb[1] * y0.1 + self.b_hi(y1)
+    }
+}
+
+/// The recursion over whole segments with the weights of a segment's two ends combined into
+/// one point's: for a_j = Eᵀ a_{j+1} + W_lo y_j + W_hi y_{j+1}, â_j = a_j − W_lo y_j runs
+/// â_j = Eᵀ â_{j+1} + (Eᵀ W_lo + W_hi) y_{j+1}, and for b_{j+1} = E b_j + V_lo y_j + V_hi y_{j+1},
+/// b̂_j = b_j − V_hi y_j runs b̂_{j+1} = E b̂_j + (E V_hi + V_lo) y_j: one point's weights per
+/// segment instead of two. A point's v repeats h q̇ of its z (v's even entries), so its weights
+/// move onto z's odd columns and only v's odd entries (h q̈) are multiplied.
+struct Combined<const N: usize> {
+    /// e^{X h}ᵀ (a) or e^{X h} (b).
+    e: SMatrix<f64, N, N>,
+    /// Weights on z.
+    z: SMatrix<f64, N, N>,
+    /// Weights on v (its odd columns used).
+    v: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize> Combined<N> {
+    fn new(e: &SMatrix<f64, N, N>, p: [&SMatrix<f64, N, N>; 4], h: f64) -> Self {
+        // p = [weights on z and v of the point multiplied by e, then of the other point].
+        let mut z = e * p[0] + p[2];
+        let v = e * p[1] + p[3];
+        for k in 0..N / 2 {
+            let moved = v.column(2 * k) * h;
+            let mut col = z.column_mut(2 * k + 1);
+            col += moved;
+        }
+        Combined { e: *e, z, v }
+    }
+
+    /// e x + W y (v's even entries taken as h times z's odd ones).
+    #[inline]
+    fn next(&self, x: &SVector<f64, N>, y: &Point<N>) -> SVector<f64, N> {
+        let mut out = self.e * x + self.z * y.0;
+        for k in 0..N / 2 {
+            out += self.v.column(2 * k + 1) * y.1[2 * k + 1];
+        }
+        out
     }
 }
 
@@ -308,9 +362,8 @@ pub fn preview_integrals_with<const N: usize>(
         .partial
         .as_ref()
         .map(|m| SegmentWeights::new(m, &tq, &db, rho / h));
-    // The points in state order, z and v = h ż; each loop converts each point once and carries
-    // it to the neighbouring segment.
-    let point = |j: usize| {
+    // The points in state order, z and v = h ż.
+    let point = |j: usize| -> Point<N> {
         let (z, zd) = state_point::<N>(&points[j]);
         (z, zd * h)
     };
@@ -322,27 +375,24 @@ pub fn preview_integrals_with<const N: usize>(
         Some((_, it)) => it.transpose() * tq.component_mul(&zl),
         None => zero,
     };
-    let (mut z1, mut v1) = point(full);
+    let end = point(full);
     if let Some(w) = &wr {
-        let (z2, v2) = point(full + 1);
-        a = w.et * a + w.a([&z1, &v1, &z2, &v2]);
+        a = w.et * a + w.a(&end, &point(full + 1));
     }
-    for j in (0..full).rev() {
-        let (z0, v0) = point(j);
-        a = wh.et * a + wh.a([&z0, &v0, &z1, &v1]);
-        (z1, v1) = (z0, v0);
+    let (pa, pb) = (&wh.pa, &wh.pb);
+    let ca = Combined::new(&wh.et, [&pa[0], &pa[1], &pa[2], &pa[3]], h);
+    let cb = Combined::new(&wh.e, [&pb[2], &pb[3], &pb[0], &pb[1]], h);
+    let mut ahat = a - wh.a_lo(&end);
+    // b: forward from t, in the same loop as a (two independent chains of products).
+    let mut bhat = -wh.b_hi(&point(0));
+    for i in 0..full {
+        ahat = ca.next(&ahat, &point(full - i));
+        bhat = cb.next(&bhat, &point(i));
     }
-    // b: forward from t.
-    let mut b = zero;
-    let (mut z0, mut v0) = point(0);
-    for j in 0..full {
-        let (z1, v1) = point(j + 1);
-        b = wh.e * b + wh.b([&z0, &v0, &z1, &v1]);
-        (z0, v0) = (z1, v1);
-    }
+    let a = ahat + wh.a_lo(&point(0));
+    let mut b = bhat + wh.b_hi(&end);
     if let Some(w) = &wr {
-        let (z1, v1) = point(full + 1);
-        b = w.e * b + w.b([&z0, &v0, &z1, &v1]);
+        b = w.e * b + w.b(&end, &point(full + 1));
     }
     if let Some((et, it)) = tail {
         b = et * b + it * (db * zl);

@@ -1,0 +1,215 @@
+//! The controller's ports (a finger's reference and state inlets, its command outlet) with the
+//! checks of what comes in (`shared::check`), and the command a step publishes.
+
+use std::sync::atomic::AtomicBool;
+
+use shared::check::{self, Limits, Rejections};
+use shared::config::Config;
+use shared::ipc::{self, Inlet, Outlet, Received, Stream};
+use shared::model::MAX_JOINTS;
+use shared::msg::{CommandSample, ReferenceSample, Stamp, StateSample};
+use shared::notice::{self, Arg, Notice};
+use shared::process::{wait_for_publishers, ProcError};
+
+use crate::{Controller, Stepped};
+
+/// The newest state the controller knows.
+#[derive(Clone, Copy)]
+pub(crate) struct Known {
+    pub(crate) k: u64,
+    pub(crate) seq: u64,
+    pub(crate) q: [f64; MAX_JOINTS],
+    pub(crate) qd: [f64; MAX_JOINTS],
+}
+
+/// The controller's ports, with the checks of what comes in (`shared::check`).
+pub(crate) struct Ports {
+    pub(crate) references: Inlet<ReferenceSample>,
+    pub(crate) states: Inlet<StateSample>,
+    pub(crate) commands: Outlet<CommandSample>,
+    pub(crate) limits: Limits,
+    pub(crate) references_rejected: Rejections,
+    pub(crate) states_rejected: Rejections,
+    pub(crate) last_reference_k: Option<u64>,
+}
+
+impl Ports {
+    /// The newest reference, if one came that passes the checks (the others are counted).
+    pub(crate) fn reference(&mut self) -> Result<Option<Received<ReferenceSample>>, ProcError> {
+        let Some(s) = self.references.newest()? else {
+            return Ok(None);
+        };
+        let r = s.payload();
+        // What the reference holds is checked by the step (a bad one is answered with the
+        // held torques, flagged); a stale one is not answered.
+        match check::fresh(r.k, self.last_reference_k) {
+            Ok(()) => {
+                self.last_reference_k = Some(r.k);
+                Ok(Some(s))
+            }
+            Err(f) => {
+                if self.references_rejected.add(f) {
+                    notice::post(Notice::warn(
+                        "a reference sample was rejected: {} (first of its kind; it is not answered)",
+                        &[Arg::Fault(f)],
+                    ));
+                }
+                Ok(None)
+            }
+        }
+    }
+
+    /// Take the newest state into `known` if it passes the checks (the others are counted).
+    pub(crate) fn refresh(&mut self, known: &mut Option<Known>) -> Result<(), ProcError> {
+        let Some(s) = self.states.newest()? else {
+            return Ok(());
+        };
+        let p = s.payload();
+        match check::state(p, &self.limits).and_then(|_| check::fresh(p.k, known.map(|x| x.k))) {
+            Ok(()) => {
+                *known = Some(Known {
+                    k: p.k,
+                    seq: s.user_header().seq,
+                    q: p.q,
+                    qd: p.qd,
+                });
+            }
+            Err(f) => {
+                if self.states_rejected.add(f) {
+                    notice::post(Notice::warn(
+                        "a state sample was rejected: {} (first of its kind; the last good state stays in use)",
+                        &[Arg::Fault(f)],
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Rejected references and states so far, with the transport's out-of-order ones.
+    pub(crate) fn rejected(&self) -> (u64, u64) {
+        (
+            self.references_rejected.total() + self.references.out_of_order,
+            self.states_rejected.total() + self.states.out_of_order,
+        )
+    }
+}
+
+/// What a command answers.
+pub(crate) struct Answer {
+    pub(crate) k: u64,
+    pub(crate) t: f64,
+    pub(crate) joints: u32,
+    pub(crate) reference: Stamp,
+    pub(crate) state_seq: u64,
+    pub(crate) received_ns: u64,
+    pub(crate) misses: u64,
+}
+
+pub(crate) fn publish(ports: &mut Ports, a: &Answer, out: &Stepped) -> Result<(), ProcError> {
+    let (rlost, slost) = (ports.references.lost, ports.states.lost);
+    let (rrej, srej) = ports.rejected();
+    let diag = &out.diagnostics;
+    ports.commands.publish(|c| {
+        c.k = a.k;
+        c.t = a.t;
+        c.joints = a.joints;
+        c.flags = out.flags;
+        c.tau = out.tau;
+        c.reference_seq = a.reference.seq;
+        c.state_seq = a.state_seq;
+        c.origin_ns = a.reference.published_ns;
+        c.received_ns = a.received_ns;
+        c.abscissa = diag.abscissa;
+        c.residual = diag.residual;
+        c.solve_ns = diag.solve_ns;
+        c.cold_start = diag.cold_start as u32;
+        c.newton_iterations = diag.newton_iterations;
+        c.deadline_misses = a.misses;
+        c.references_lost = rlost;
+        c.states_lost = slost;
+        c.references_rejected = rrej;
+        c.states_rejected = srej;
+    })?;
+    Ok(())
+}
+
+/// The controller's ports, connected: the inlets once their publishers are there, then the
+/// command outlet.
+pub(crate) fn open_ports(
+    node: &ipc::SvcNode,
+    bus: &ipc::Bus,
+    cfg: &Config,
+    cleaned: u64,
+    stop: &AtomicBool,
+) -> Result<Ports, ProcError> {
+    let references = Inlet::open_for(node, bus, Stream::Reference, 1, cfg.wake)?;
+    let states = Inlet::open_for(node, bus, Stream::State, 1, cfg.wake)?;
+    tracing::info!(
+        "{} finger, variant {}, {} mode, services {}/{}/…; reclaimed {cleaned} dead node(s)",
+        cfg.finger_name,
+        cfg.variant.name(),
+        cfg.mode.name(),
+        bus.prefix,
+        bus.finger
+    );
+    let (refs, sts) = (&references, &states);
+    wait_for_publishers(
+        &[
+            (
+                refs.name(),
+                "is reference-gen running with the same prefix?",
+                &|| refs.publishers(),
+            ),
+            (
+                sts.name(),
+                "is plant-sim (or servo-bridge) running with the same prefix?",
+                &|| sts.publishers(),
+            ),
+        ],
+        cfg,
+        stop,
+    )?;
+    references.connect()?;
+    states.connect()?;
+    // The command publisher comes last, just before the loop (the controller is built
+    // already): the plant publishes its initial state, and reference-gen starts its periods,
+    // only once they see it, so the first reference finds this process in its loop (a buffer
+    // of one would otherwise let the second reference overwrite the first before it is read).
+    let ports = Ports {
+        references,
+        states,
+        commands: Outlet::open(node, bus, Stream::Command)?,
+        limits: Limits::of(&cfg.finger),
+        references_rejected: Rejections::default(),
+        states_rejected: Rejections::default(),
+        last_reference_k: None,
+    };
+    ports.commands.connect()?;
+    Ok(ports)
+}
+
+/// Count a failed step's rejected reference, and say why the first step failed.
+pub(crate) fn note_failure(ports: &mut Ports, controller: &Controller, out: &Stepped, t: f64) {
+    if let Some(e) = &out.error {
+        if let crate::StepError::Input {
+            what: "reference",
+            fault,
+        } = e
+        {
+            ports.references_rejected.add(*fault);
+        }
+        if controller.failures == 1 {
+            notice::post(match e {
+                crate::StepError::Input { what, fault } => Notice::warn(
+                    "step failed at t = {} s: the {} has {} (holding the last torques)",
+                    &[Arg::Num(t), Arg::Str(what), Arg::Fault(*fault)],
+                ),
+                crate::StepError::Sdre(s) => Notice::warn(
+                    "step failed at t = {} s: {} (holding the last torques)",
+                    &[Arg::Num(t), Arg::Sdre(*s)],
+                ),
+            });
+        }
+    }
+}

@@ -1,0 +1,138 @@
+//! The sending end of a stream: loan, fill in place, stamp, send, notify.
+
+use std::fmt::Debug;
+use std::mem::MaybeUninit;
+
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::sample_mut::SampleMut;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
+
+use super::{
+    open_event, open_pubsub, svc_err, wait_for_the_living, Bus, IpcError, PubSub, Stream, Svc,
+};
+use crate::clock::monotonic_ns;
+use crate::msg::Stamp;
+use crate::probe::Transport;
+
+/// The sending end of a stream.
+pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
+    name: String,
+    service: PubSub<T>,
+    publisher: Publisher<Svc, T, Stamp>,
+    notifier: Notifier<Svc>,
+    seq: u64,
+}
+
+impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
+    pub fn open(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<Self, IpcError> {
+        let name = bus.service_name(stream);
+        let service = open_pubsub::<T>(node, bus, stream)?;
+        let strategy = if bus.lossless {
+            BackpressureStrategy::RetryUntilDelivered
+        } else {
+            BackpressureStrategy::DiscardData
+        };
+        let publisher = service
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .backpressure_strategy(strategy)
+            .set_backpressure_handler(wait_for_the_living)
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the publisher", e))?;
+        let notifier = open_event(node, bus, stream)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| svc_err(&name, "cannot create the notifier", e))?;
+        Ok(Outlet {
+            name,
+            service,
+            publisher,
+            notifier,
+            seq: 0,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Subscribers currently connected.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// Loan a sample, default it in place, let `fill` write the payload in place, stamp it and
+    /// send it, then wake the listeners. Returns the sequence number used.
+    pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, IpcError> {
+        let mut sample = self.loan()?;
+        // SAFETY: placement_default initialises every field of the payload in place (the types
+        // are plain old data); only then is the sample marked initialised.
+        let mut sample = unsafe {
+            T::placement_default(sample.payload_mut().as_mut_ptr());
+            sample.assume_init()
+        };
+        fill(sample.payload_mut());
+        self.send(sample)
+    }
+
+    /// Publish a copy of `value` (written once into the loaned sample: no default first),
+    /// with `patch` applied in place; as [`Outlet::publish`] otherwise. For a payload computed
+    /// ahead of its deadline.
+    pub fn publish_copy(&mut self, value: &T, patch: impl FnOnce(&mut T)) -> Result<u64, IpcError>
+    where
+        T: Copy,
+    {
+        let mut sample = self.loan()?;
+        // SAFETY: the copy initialises the whole payload (T is Copy: plain old data, no drop);
+        // only then is the sample marked initialised.
+        let mut sample = unsafe {
+            std::ptr::copy_nonoverlapping(value, sample.payload_mut().as_mut_ptr(), 1);
+            sample.assume_init()
+        };
+        patch(sample.payload_mut());
+        self.send(sample)
+    }
+
+    /// A sample loaned for writing, its payload uninitialised.
+    fn loan(&mut self) -> Result<SampleMutUninit<Svc, MaybeUninit<T>, Stamp>, IpcError> {
+        let _t = Transport::enter();
+        self.publisher
+            .loan_uninit()
+            .map_err(|e| svc_err(&self.name, "cannot loan a sample", e))
+    }
+
+    /// Stamp and send a filled sample, then wake the listeners.
+    fn send(&mut self, mut sample: SampleMut<Svc, T, Stamp>) -> Result<u64, IpcError> {
+        let _t = Transport::enter();
+        let seq = self.seq;
+        *sample.user_header_mut() = Stamp {
+            seq,
+            published_ns: monotonic_ns(),
+        };
+        sample
+            .send()
+            .map_err(|e| svc_err(&self.name, "cannot send", e))?;
+        self.seq += 1;
+        self.notifier
+            .notify()
+            .map_err(|e| svc_err(&self.name, "cannot notify", e))?;
+        Ok(seq)
+    }
+
+    /// Connect to every subscriber there is now (what the first send would do): opening the
+    /// connections maps shared memory, milliseconds under `mlockall`, which belongs in the
+    /// set-up, not in the first period.
+    pub fn connect(&self) -> Result<(), IpcError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| svc_err(&self.name, "cannot connect to the subscribers", e))
+    }
+
+    /// Samples sent so far.
+    pub fn sent(&self) -> u64 {
+        self.seq
+    }
+}
