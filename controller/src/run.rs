@@ -314,3 +314,31 @@ fn plan(f: &mut Finger, sample: Received<ReferenceSample>, x: &Known, tau: &[f64
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Period;
+
+    #[test]
+    fn a_period_opens_on_a_newer_answer_and_is_overtaken_only_while_open() {
+        let mut p = Period::default();
+        assert!(!p.overtaken_by(0), "nothing open yet");
+        p.note(7, 100);
+        assert!(p.open && p.k == Some(7));
+        assert!(p.overtaken_by(8), "open, and a newer reference came");
+        assert!(!p.overtaken_by(7) && !p.overtaken_by(6));
+        // Another finger answering the same period, or an older one, changes nothing.
+        p.note(7, 100);
+        p.note(6, 90);
+        assert!(p.open && p.k == Some(7) && p.scheduled_ns == 100);
+        // Closed: a late finger's answer of the same period opens it again (its gains are
+        // still to compute); a newer reference no longer overtakes a closed period.
+        p.open = false;
+        assert!(!p.overtaken_by(8));
+        p.note(7, 100);
+        assert!(p.open && p.k == Some(7));
+        p.open = false;
+        p.note(8, 200);
+        assert!(p.open && p.k == Some(8) && p.scheduled_ns == 200);
+    }
+}
