@@ -178,7 +178,19 @@ fn bench_loop_reports_the_stage_table() {
     assert_eq!(schedules, ["measured", "predicted"]);
     for t in trials {
         assert_eq!(t["rate_hz"], 1000.0);
-        assert!(t["report"]["latency"].as_array().unwrap().len() >= 6);
+        let latency = t["report"]["latency"].as_array().unwrap();
+        assert!(latency.len() >= 7);
+        // The controller's span less its step, period by period: never above the span.
+        let p50 = |name: &str| {
+            latency
+                .iter()
+                .find(|s| s["stage"] == name)
+                .unwrap_or_else(|| panic!("{name} missing: {latency:?}"))["p50_us"]
+                .as_f64()
+                .unwrap()
+        };
+        let (besides, total) = (p50("controller, not the step"), p50("controller total"));
+        assert!(besides > 0.0 && besides <= total, "{besides} {total}");
     }
     // The measured schedule computes nothing ahead; the predicted one answers most periods
     // from gains computed ahead (a state far from its prediction, after a stall, solves again).

@@ -45,6 +45,12 @@ fn stages(dir: &Path) -> Result<Vec<(&'static str, Vec<f64>)>> {
         .iter()
         .map(|s| published.get(&(*s as u64)).copied().unwrap_or(0.0))
         .collect();
+    // The step's end, as the controller's receipt plus the step (no receipt: none).
+    let step_end: Vec<f64> = c_recv
+        .iter()
+        .zip(cmd.col("solve_ns")?)
+        .map(|(r, s)| if *r > 0.0 { r + s } else { 0.0 })
+        .collect();
     let mut out = vec![
         ("reference → controller", us(cmd.col("origin_ns")?, c_recv)),
         (
@@ -52,6 +58,7 @@ fn stages(dir: &Path) -> Result<Vec<(&'static str, Vec<f64>)>> {
             cmd.col("solve_ns")?.iter().map(|v| v / 1e3).collect(),
         ),
         ("controller total", us(c_recv, c_pub)),
+        ("controller, not the step", us(&step_end, c_pub)),
         ("command → plant", us(&c_of_s, &s_recv)),
         ("plant", us(&s_recv, &s_pub)),
         ("end to end", us(&s_origin, &s_pub)),

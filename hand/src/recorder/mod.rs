@@ -256,6 +256,13 @@ impl Recorder {
         st[stage::REF_TO_CONTROLLER].record(c.origin_ns, c.received_ns);
         st[stage::CONTROLLER_STEP].record_ns(c.solve_ns);
         st[stage::CONTROLLER_TOTAL].record(c.received_ns, stamp.published_ns);
+        // No receipt stamp: nothing to subtract the step from (counted as rejected).
+        let step_end = if c.received_ns == 0 {
+            0
+        } else {
+            c.received_ns.saturating_add(c.solve_ns)
+        };
+        st[stage::CONTROLLER_BESIDES].record(step_end, stamp.published_ns);
         if c.flags.contains(shared::msg::CommandFlags::STEP_FAILED) {
             self.failed_steps += 1;
         }

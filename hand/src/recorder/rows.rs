@@ -27,11 +27,12 @@ pub mod stage {
     pub const REF_TO_CONTROLLER: usize = 0;
     pub const CONTROLLER_STEP: usize = 1;
     pub const CONTROLLER_TOTAL: usize = 2;
-    pub const COMMAND_TO_PLANT: usize = 3;
-    pub const PLANT: usize = 4;
-    pub const END_TO_END: usize = 5;
-    pub const JITTER: usize = 6;
-    pub const SERIAL_WRITE: usize = 7;
+    pub const CONTROLLER_BESIDES: usize = 3;
+    pub const COMMAND_TO_PLANT: usize = 4;
+    pub const PLANT: usize = 5;
+    pub const END_TO_END: usize = 6;
+    pub const JITTER: usize = 7;
+    pub const SERIAL_WRITE: usize = 8;
 }
 
 pub(super) fn stages() -> Vec<Stage> {
@@ -47,6 +48,10 @@ pub(super) fn stages() -> Vec<Stage> {
         Stage::new(
             "controller total",
             "reference received until the command was published",
+        ),
+        Stage::new(
+            "controller, not the step",
+            "controller total less the step: the state's receipt and checks, the command's loan, fill and publication, the loop's bookkeeping",
         ),
         Stage::new(
             "command → plant",
