@@ -191,7 +191,7 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
         if came {
             absence.back();
         }
-        if period.open && answered(fingers, &period, period_ns) {
+        if answered(fingers, &period, period_ns) {
             close(fingers, &mut period, &mut waker, period_ns);
         }
         if !came {
