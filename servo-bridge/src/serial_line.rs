@@ -385,6 +385,8 @@ mod tests {
             );
             std::thread::sleep(Duration::from_millis(5));
         }
+        drop(emu);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -14,9 +14,12 @@ pub fn root() -> PathBuf {
 
 static BUILT: std::sync::Once = std::sync::Once::new();
 
-/// Path of a workspace binary in the same profile as the running test. The workspace's binaries
-/// are built once per test executable (`cargo test` alone only builds the binaries of packages
-/// that have tests, and a stale binary would test old code).
+/// Path of a workspace binary in the same profile as the running test, built once per test
+/// executable (a stale binary would test old code) by the README's test command with
+/// `--no-run`: every package with a binary has an integration test, so `cargo test` builds its
+/// binary with the test build's features. Under that command itself this build has nothing
+/// left to do; `cargo build --bins` (the features without the tests' dev-dependencies) would
+/// build half the tree a second time.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     // target/<profile>/deps/<test> → target/<profile>
@@ -30,8 +33,9 @@ pub fn bin(name: &str) -> PathBuf {
         let release = dir.file_name().is_some_and(|p| p == "release");
         let mut cmd = Command::new(env!("CARGO"));
         cmd.current_dir(root()).args([
-            "build",
-            "--bins",
+            "test",
+            "--no-run",
+            "--quiet",
             "--workspace",
             "--features",
             "hand/zenoh",
@@ -50,18 +54,58 @@ pub fn bin(name: &str) -> PathBuf {
         if release {
             cmd.arg("--release");
         }
-        let status = cmd.status().expect("run cargo build");
+        let status = cmd.status().expect("run cargo test --no-run");
         assert!(status.success(), "building the binaries failed");
     });
     path
 }
 
-/// A fresh scratch directory under the system temp dir.
-pub fn scratch(tag: &str) -> PathBuf {
+/// A test's scratch directory under the system temp dir, removed when the test passes and kept
+/// (its path printed) when it fails, for a look at what the run left.
+#[derive(Debug)]
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    pub fn as_path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("kept the failed test's directory {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh scratch directory under the system temp dir (see [`Scratch`]).
+pub fn scratch(tag: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("hand-test-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create scratch directory");
-    d
+    Scratch(d)
 }
 
 /// A copy of a shipped configuration (`configs/<name>.toml`) in `dir`, `duration` seconds long;

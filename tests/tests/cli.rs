@@ -230,7 +230,7 @@ fn validate_reports_every_fault_of_a_file_at_once() {
 }
 
 #[test]
-fn config_schema_and_show_and_every_process_has_only_its_own_options() {
+fn config_schema_and_show() {
     let o = hand().args(["config", "schema"]).output().unwrap();
     assert!(o.status.success());
     let schema: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -259,20 +259,7 @@ fn config_schema_and_show_and_every_process_has_only_its_own_options() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    // Each process binary has --version and only its own options.
-    for (name, port) in [
-        ("reference-gen", false),
-        ("controller", false),
-        ("plant-sim", false),
-        ("servo-bridge", true),
-    ] {
-        let o = Command::new(bin(name)).arg("--version").output().unwrap();
-        assert!(o.status.success(), "{name} --version");
-        let o = Command::new(bin(name)).arg("--help").output().unwrap();
-        let help = String::from_utf8_lossy(&o.stdout);
-        assert_eq!(help.contains("--port"), port, "{name}:\n{help}");
-        assert!(help.contains("hybrid"), "{name}:\n{help}");
-    }
+    // Each process binary's own options: its package's tests/cli.rs.
 }
 
 #[test]

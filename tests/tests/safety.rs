@@ -12,7 +12,7 @@ fn emulate_board_refuses_a_link_path_that_is_not_its_own_and_leaves_it() {
     std::fs::write(&decoy, "precious\n").unwrap();
     let other = dir.join("other-link");
     std::os::unix::fs::symlink(&decoy, &other).unwrap();
-    for path in [&decoy, &other, &dir] {
+    for path in [decoy.as_path(), other.as_path(), dir.as_path()] {
         let o = Command::new(bin("hand"))
             .current_dir(root())
             .args(["emulate-board", "--log"])
