@@ -362,7 +362,22 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
         !names.iter().any(|n| n.starts_with("controller[")),
         "{soak}"
     );
-    assert!(soak["periods"].as_u64().unwrap() > 1000, "{soak}");
+    // Every finger's streams summed, the fewest periods recorded: each finger's periods are
+    // recorded or counted missing (how many of each is the machine's: a loaded one makes the
+    // set skip periods).
+    let fingers = ["thumb", "index", "middle", "ring", "little"];
+    let each = |key: &str| fingers.map(|f| hand_tests::summary(&out.join(f))[key].as_u64());
+    let (periods, missing) = (each("periods"), each("missing_periods"));
+    for (f, (p, m)) in fingers.iter().zip(periods.iter().zip(&missing)) {
+        assert_eq!(p.zip(*m).map(|(p, m)| p + m), Some(2001), "{f}: {soak}");
+    }
+    let fewest = periods.iter().flatten().min().copied();
+    assert!(
+        fewest > Some(0) && soak["periods"].as_u64() == fewest,
+        "{soak}"
+    );
+    let lacking: u64 = missing.iter().flatten().sum();
+    assert_eq!(soak["missing_periods"].as_u64(), Some(lacking), "{soak}");
 }
 
 /// What a user hands `hand` is read within bounds: a device, a FIFO or a directory as the
@@ -466,9 +481,18 @@ fn record_writes_the_run_of_a_set_that_something_else_started() {
         "it did not generate the reference"
     );
     // Subscribed as soon as the services existed: the run from its first periods (it still
-    // misses the few the set publishes while it opens them: printed, not asserted).
+    // misses the few the set publishes while it opens them: printed, not asserted). How many
+    // periods have all three samples is the machine's (a loaded one makes the set itself skip
+    // periods): each is recorded or counted missing, and the recorder lost nothing it was sent.
     let periods = summary["periods"].as_u64().unwrap();
-    assert!((1000..=2001).contains(&periods), "{periods}: {stdout}");
+    let missing = summary["missing_periods"].as_u64().unwrap();
+    assert!(
+        periods > 0 && periods + missing == 2001,
+        "{periods} + {missing}: {stdout}"
+    );
+    for s in summary["streams"].as_array().unwrap() {
+        assert_eq!(s["lost"], 0, "the recorder lost samples of {s}: {stdout}");
+    }
     let first = stream_ks(&out.join("trajectory.csv"), 0).first().copied();
     println!("recorded {periods} periods, the first {first:?}");
     for f in [
