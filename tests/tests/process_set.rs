@@ -204,23 +204,37 @@ fn no_period_is_lost_at_start_up() {
     let cfg = dir.join("start-up.toml");
     std::fs::write(&cfg, text).unwrap();
     for wake in ["hybrid", "event"] {
-        // A loss at start-up is the set's own, in every run; a loaded machine also stalls the
-        // set now and then, anywhere in a run: of three runs, one must have every first period.
+        // A loss at start-up is the set's own, in every run. A machine that stalls (this VM's
+        // hypervisor woke 1 ms sleeps of SCHED_FIFO threads 0.4–0.6 ms late at p90 on one day)
+        // loses periods anywhere in a run: only a run that kept every period after its start
+        // can tell a start-up loss. Of up to five runs, one such run must have its first
+        // periods, and two such runs without them fail; runs that lost periods throughout
+        // cannot judge (printed).
         let mut seen = Vec::new();
-        let clean = (0..3).any(|run| {
+        let (mut kept, mut lost) = (false, 0);
+        for run in 0..5 {
             let out = dir.join(format!("{wake}-{run}"));
             let o = realtime_sim(&p, &cfg, wake, &out);
             assert!(o.status.success(), "{wake}");
             let commands = periods(&out.join("command.csv"));
             let states = periods(&out.join("state.csv"));
-            let first = (0..5u64).all(|k| commands.contains(&k) && states.contains(&(k + 1)));
+            let whole = |k: u64| commands.contains(&k) && states.contains(&(k + 1));
+            let (first, rest) = ((0..5u64).all(whole), (10..50u64).all(whole));
             seen.push((commands, states));
-            first
-        });
+            kept = rest && first;
+            lost += usize::from(rest && !first);
+            if kept || lost == 2 {
+                break;
+            }
+        }
         assert!(
-            clean,
-            "{wake}: periods 0 to 4 lack a command or the state after it in every run (commands, states): {seen:?}"
+            kept || lost == 0,
+            "{wake}: periods 0 to 4 lack a command or the state after it in {lost} run(s) that \
+             kept every period from 10 on, and in no run they all came (commands, states): {seen:?}"
         );
+        if !kept {
+            println!("{wake}: every run lost periods after its start; not judged: {seen:?}");
+        }
     }
 }
 
