@@ -366,18 +366,19 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
     // recorded or counted missing (how many of each is the machine's: a loaded one makes the
     // set skip periods).
     let fingers = ["thumb", "index", "middle", "ring", "little"];
-    let each = |key: &str| fingers.map(|f| hand_tests::summary(&out.join(f))[key].as_u64());
+    let each =
+        |key: &str| fingers.map(|f| hand_tests::summary(&out.join(f))[key].as_u64().unwrap());
     let (periods, missing) = (each("periods"), each("missing_periods"));
     for (f, (p, m)) in fingers.iter().zip(periods.iter().zip(&missing)) {
-        assert_eq!(p.zip(*m).map(|(p, m)| p + m), Some(2001), "{f}: {soak}");
+        assert_eq!(p + m, 2001, "{f}: {soak}");
     }
-    let fewest = periods.iter().flatten().min().copied();
-    assert!(
-        fewest > Some(0) && soak["periods"].as_u64() == fewest,
+    let fewest = *periods.iter().min().unwrap();
+    assert!(fewest > 0 && soak["periods"] == fewest, "{soak}");
+    assert_eq!(
+        soak["missing_periods"],
+        missing.iter().sum::<u64>(),
         "{soak}"
     );
-    let lacking: u64 = missing.iter().flatten().sum();
-    assert_eq!(soak["missing_periods"].as_u64(), Some(lacking), "{soak}");
 }
 
 /// What a user hands `hand` is read within bounds: a device, a FIFO or a directory as the
