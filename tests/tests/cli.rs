@@ -481,10 +481,9 @@ fn record_writes_the_run_of_a_set_that_something_else_started() {
         summary["reference"], "external",
         "it did not generate the reference"
     );
-    // Subscribed as soon as the services existed: the run from its first periods (it still
-    // misses the few the set publishes while it opens them: printed, not asserted). How many
-    // periods have all three samples is the machine's (a loaded one makes the set itself skip
-    // periods): each is recorded or counted missing, and the recorder lost nothing it was sent.
+    // How many periods have all three samples is the machine's (a loaded one makes the set
+    // itself skip periods): each is recorded or counted missing, and the recorder lost nothing
+    // it was sent.
     let periods = summary["periods"].as_u64().unwrap();
     let missing = summary["missing_periods"].as_u64().unwrap();
     assert!(
@@ -496,6 +495,18 @@ fn record_writes_the_run_of_a_set_that_something_else_started() {
     }
     let first = stream_ks(&out.join("trajectory.csv"), 0).first().copied();
     println!("recorded {periods} periods, the first {first:?}");
+    // Subscribed as each service appeared, the first samples taken from the streams' history
+    // (the set may publish them while the recorder still opens its services; without the
+    // history 3 of 5 runs here missed them): every stream from its first sample (sequence
+    // number 0), whichever periods the set itself then answered.
+    for f in ["reference.csv", "state.csv", "command.csv"] {
+        let seqs = stream_ks(&out.join(f), 0);
+        assert_eq!(
+            seqs.first(),
+            Some(&0),
+            "{f} misses the stream's first samples"
+        );
+    }
     for f in [
         "trajectory.csv",
         "state.csv",

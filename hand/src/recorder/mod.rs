@@ -121,11 +121,14 @@ impl Recorder {
         Self::assemble(Some(node), Some(inlets), dir, joints, servo, false)
     }
 
-    /// Attach passively to the streams of a running set (`hand record`): open the services
-    /// it created, imposing nothing; the servo stream when the set has one.
-    pub fn attach(bus: &Bus, dir: &Path, joints: usize) -> Result<Self> {
-        let (node, _) = ipc::named_node(&format!("{}/hand-record", bus.prefix))?;
-        let inlets = Inlets::attach(&node, bus, RECORD_BUFFER)?;
+    /// Record what `inlets` (subscribed passively to the streams of a set, `hand record`) on
+    /// `node` receive; the servo stream when they have it.
+    pub fn attached(
+        node: iceoryx2::prelude::Node<Svc>,
+        inlets: Inlets,
+        dir: &Path,
+        joints: usize,
+    ) -> Result<Self> {
         let servo = inlets.servo.is_some();
         Self::assemble(Some(node), Some(inlets), dir, joints, servo, false)
     }

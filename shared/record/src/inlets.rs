@@ -18,6 +18,60 @@ pub struct Inlets {
     pub servo: Option<Inlet<ServoSample>>,
 }
 
+/// The subscriptions of a tool started before the set, made one by one as the set's
+/// services appear: the set creates them at its start and publishes only once its processes
+/// have found each other, so a tool that subscribes as each appears has its first samples.
+#[derive(Default)]
+pub struct Attaching {
+    refs: Option<Inlet<ReferenceSample>>,
+    states: Option<Inlet<StateSample>>,
+    cmds: Option<Inlet<CommandSample>>,
+    servo: Option<Inlet<ServoSample>>,
+}
+
+/// Subscribe to `stream` into `slot` if it is empty and the service exists.
+fn open_into<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(
+    slot: &mut Option<Inlet<T>>,
+    node: &Node<Svc>,
+    bus: &Bus,
+    stream: Stream,
+    buffer: usize,
+) {
+    if slot.is_none() {
+        *slot = Inlet::open_existing_with_history(node, bus, stream, buffer).ok();
+    }
+}
+
+impl Attaching {
+    /// Subscribe to every stream whose service exists now and is not subscribed to yet, each
+    /// with room for `buffer` samples.
+    pub fn poll(&mut self, node: &Node<Svc>, bus: &Bus, buffer: usize) {
+        open_into(&mut self.states, node, bus, Stream::State, buffer);
+        open_into(&mut self.refs, node, bus, Stream::Reference, buffer);
+        open_into(&mut self.cmds, node, bus, Stream::Command, buffer);
+        open_into(&mut self.servo, node, bus, Stream::Servo, buffer);
+    }
+
+    /// The state stream's subscription, once made (its service's attributes say the joints).
+    pub fn states(&self) -> Option<&Inlet<StateSample>> {
+        self.states.as_ref()
+    }
+
+    /// The subscriptions once the reference, state and command streams have theirs (the
+    /// servo stream's when the set has one).
+    pub fn take(&mut self) -> Option<Inlets> {
+        if self.refs.is_none() || self.states.is_none() || self.cmds.is_none() {
+            return None;
+        }
+        Some(Inlets {
+            refs: self.refs.take()?,
+            states: self.states.take()?,
+            cmds: self.cmds.take()?,
+            servo: self.servo.take(),
+        })
+    }
+}
+
 impl Inlets {
     /// Open the services of a running set as they are, imposing nothing (the servo stream
     /// when the set has one), each with room for `buffer` samples.

@@ -31,6 +31,11 @@ pub const ICEORYX2_VERSION: &str = "0.10.0";
 
 /// Depth of a recording subscriber's buffer (samples).
 pub const RECORD_BUFFER: usize = 256;
+/// Samples a stream's publisher keeps for a subscriber that connects after them and asks for
+/// them (`hand record` started before a set: it subscribes while the set starts, and the set
+/// may have published its first samples by then). Every consumer in the set asks for none, so
+/// a restarted one starts from the next sample, as without a history.
+pub const HISTORY: usize = 64;
 
 /// How long [`Inlet::wait`] pauses on an inlet that does not listen to events (a recorder or
 /// monitor of a spinning set): at 10 kHz a tenth of [`RECORD_BUFFER`] arrives meanwhile.
@@ -143,7 +148,7 @@ where
                 .publish_subscribe::<T>()
                 .user_header::<Stamp>()
                 .enable_safe_overflow(!bus.lossless)
-                .history_size(0)
+                .history_size(HISTORY)
                 .subscriber_max_buffer_size(RECORD_BUFFER)
                 .subscriber_max_borrowed_samples(2)
                 .max_subscribers(bus.max_subscribers)
@@ -253,7 +258,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
         let service = open_pubsub::<T>(node, bus, stream)?;
         let events = open_event(node, bus, stream)?;
         let events = (wake == Wake::Event).then_some(&events);
-        Self::assemble(bus.service_name(stream), service, events, buffer)
+        Self::assemble(bus.service_name(stream), service, events, buffer, 0)
     }
 
     /// Subscribe passively to an existing stream, demanding nothing of its settings (a monitor
@@ -265,6 +270,31 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
         stream: Stream,
         buffer: usize,
     ) -> Result<Self, IpcError> {
+        let (name, service) = Self::existing(node, bus, stream)?;
+        Self::assemble(name, service, None, buffer, 0)
+    }
+
+    /// As [`Inlet::open_existing`], and receive on connecting the samples the publisher kept
+    /// (up to [`HISTORY`], as many as the service keeps and `buffer` holds): a recorder
+    /// started before the set has its first samples even when it connects after them.
+    pub fn open_existing_with_history(
+        node: &Node<Svc>,
+        bus: &Bus,
+        stream: Stream,
+        buffer: usize,
+    ) -> Result<Self, IpcError> {
+        let (name, service) = Self::existing(node, bus, stream)?;
+        let kept = service.static_config().history_size();
+        let history = HISTORY.min(kept).min(buffer.clamp(1, RECORD_BUFFER));
+        Self::assemble(name, service, None, buffer, history)
+    }
+
+    /// The existing pub-sub service of `stream`, opened demanding nothing of its settings.
+    fn existing(
+        node: &Node<Svc>,
+        bus: &Bus,
+        stream: Stream,
+    ) -> Result<(String, PubSub<T>), IpcError> {
         let _t = Transport::enter();
         let name = bus.service_name(stream);
         let sname = ServiceName::new(&name).map_err(|e| svc_err(&name, "bad service name", e))?;
@@ -274,19 +304,22 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             .user_header::<Stamp>()
             .open()
             .map_err(|e| svc_err(&name, "cannot open the publish-subscribe service", e))?;
-        Self::assemble(name, service, None, buffer)
+        Ok((name, service))
     }
 
-    /// The subscriber and listener on opened services.
+    /// The subscriber and listener on opened services; the subscriber receives `history` of
+    /// the samples sent before it connected (0 for a consumer in the set).
     fn assemble(
         name: String,
         service: PubSub<T>,
         events: Option<&event::PortFactory<Svc>>,
         buffer: usize,
+        history: usize,
     ) -> Result<Self, IpcError> {
         let subscriber = service
             .subscriber_builder()
             .buffer_size(buffer.clamp(1, RECORD_BUFFER))
+            .history_request(history)
             .create()
             .map_err(|e| svc_err(&name, "cannot create the subscriber", e))?;
         let listener = match events {

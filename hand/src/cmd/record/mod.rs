@@ -11,7 +11,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::anyhow;
 use clap::Args;
-use shared::ipc::{Bus, Inlet, Stream};
+use iceoryx2::prelude::Node;
+use record::inlets::{Attaching, Inlets};
+use shared::ipc::{Bus, Inlet, Stream, Svc, RECORD_BUFFER};
 use shared::msg::StateSample;
 
 use crate::base::failure::{runtime, usage, Failure};
@@ -44,37 +46,30 @@ pub struct RecordArgs {
     pub zenoh: Option<String>,
 }
 
-/// The joints of the set on `bus`: from its state service's `hand.joints` attribute as soon as
-/// the service exists (so the recorder subscribes before the set's first period), else from its
-/// first state; waiting up to `wait` s.
-fn wait_for_set(bus: &Bus, wait: f64) -> Result<usize, Failure> {
+/// Subscribe to the streams of the set on `bus` as their services appear (the set creates them
+/// when its processes start and publishes only once they have found each other, so the
+/// recording has its first samples), and take the joints from the state service's
+/// `hand.joints` attribute (else from a first state, read by a probe of its own); waiting up
+/// to `wait` s. The node is made first: it takes milliseconds, as long as the set's start.
+fn attach(bus: &Bus, wait: f64) -> Result<(Node<Svc>, Inlets, usize), Failure> {
     let (node, _) =
-        shared::ipc::named_node(&format!("{}/hand-record-probe", bus.prefix)).map_err(runtime)?;
+        shared::ipc::named_node(&format!("{}/hand-record", bus.prefix)).map_err(runtime)?;
     let name = bus.service_name(Stream::State);
     let start = Instant::now();
-    let mut inlet: Option<Inlet<StateSample>> = None;
+    let mut attaching = Attaching::default();
+    let mut probe: Option<Inlet<StateSample>> = None;
+    let mut joints = None;
     loop {
-        if inlet.is_none() {
-            inlet = Inlet::open_existing(&node, bus, Stream::State, 1).ok();
+        attaching.poll(&node, bus, RECORD_BUFFER);
+        if joints.is_none() {
+            joints = joints_of(&node, bus, &attaching, &mut probe)?;
         }
-        if let Some(i) = inlet.as_mut() {
-            let declared = i
-                .attributes()
-                .into_iter()
-                .find(|(k, _)| k == shared::ipc::ATTR_JOINTS)
-                .and_then(|(_, v)| v.parse::<usize>().ok());
-            let n = match declared {
-                Some(n) => Some(n),
-                None => i
-                    .newest()
-                    .map_err(runtime)?
-                    .map(|s| s.payload().joints as usize),
-            };
-            if let Some(n) = n {
-                if !(1..=shared::model::MAX_JOINTS).contains(&n) {
-                    return Err(runtime(anyhow!("{name} carries {n} joints")));
-                }
-                return Ok(n);
+        if let Some(n) = joints {
+            if !(1..=shared::model::MAX_JOINTS).contains(&n) {
+                return Err(runtime(anyhow!("{name} carries {n} joints")));
+            }
+            if let Some(inlets) = attaching.take() {
+                return Ok((node, inlets, n));
             }
         }
         if interrupted() || start.elapsed().as_secs_f64() > wait {
@@ -82,23 +77,38 @@ fn wait_for_set(bus: &Bus, wait: f64) -> Result<usize, Failure> {
                 "no set publishes on {name} (waited {wait} s): start one with this --prefix and --finger"
             )));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        std::thread::sleep(Duration::from_micros(100));
     }
 }
 
-/// Subscribe to every stream of the set as soon as its services all exist (the reference's
-/// may come a moment after the state's), waiting up to `wait` s.
-fn attach(bus: &Bus, out: &Path, joints: usize, wait: f64) -> Result<Recorder, Failure> {
-    let start = Instant::now();
-    loop {
-        match Recorder::attach(bus, out, joints) {
-            Ok(r) => return Ok(r),
-            Err(e) if interrupted() || start.elapsed().as_secs_f64() > wait => {
-                return Err(runtime(e.context("attaching to the set")))
-            }
-            Err(_) => std::thread::sleep(Duration::from_millis(1)),
-        }
+/// The set's joints: its state service's `hand.joints` attribute, or (a publisher that
+/// declares none) the first state a probe of its own receives; None while neither is known.
+fn joints_of(
+    node: &Node<Svc>,
+    bus: &Bus,
+    attaching: &Attaching,
+    probe: &mut Option<Inlet<StateSample>>,
+) -> Result<Option<usize>, Failure> {
+    let Some(states) = attaching.states() else {
+        return Ok(None);
+    };
+    let declared = states
+        .attributes()
+        .into_iter()
+        .find(|(k, _)| k == shared::ipc::ATTR_JOINTS)
+        .and_then(|(_, v)| v.parse::<usize>().ok());
+    if declared.is_some() {
+        return Ok(declared);
     }
+    if probe.is_none() {
+        *probe = Inlet::open_existing(node, bus, Stream::State, 1).ok();
+    }
+    let Some(p) = probe.as_mut() else {
+        return Ok(None);
+    };
+    Ok(p.newest()
+        .map_err(runtime)?
+        .map(|s| s.payload().joints as usize))
 }
 
 /// The recording's directory (`--out`, or runs/<name>-<UTC time>/), claimed (one in use is
@@ -139,11 +149,11 @@ pub fn record(args: RecordArgs) -> Result<(), Failure> {
         "waiting for a set on {}/{}/… (up to {} s)",
         args.prefix, args.finger, args.wait
     );
-    let joints = wait_for_set(&bus, args.wait)?;
+    let (node, inlets, joints) = attach(&bus, args.wait)?;
     crate::base::run_dir::create(&out)?;
     let meta = crate::meta::Meta::recorded(&args.prefix, &args.finger);
     let started = Instant::now();
-    let mut recorder = attach(&bus, &out, joints, args.wait)?;
+    let mut recorder = Recorder::attached(node, inlets, &out, joints).map_err(runtime)?;
     println!(
         "recording {}/{}/… into {} (Ctrl-C to stop)",
         args.prefix,
