@@ -494,3 +494,79 @@ fn a_missing_port_is_exit_2_naming_it() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `hand record` started before a bridge set that is started process by process, as unit
+/// files would start it (no `hand` creating the services first): every stream from its first
+/// sample, the bridge's frames too (the bridge opens that stream after the others, before its
+/// first state).
+#[test]
+fn record_of_a_bridge_set_has_every_stream_from_its_first_sample() {
+    let _g = serial();
+    let dir = scratch("record-bridge");
+    let cfg = config(&dir, "thumb-sine-preview", 2.0);
+    let prefix = format!("recb{}", std::process::id());
+    let tty = dir.join("tty");
+    let mut board = Command::new(bin("hand"))
+        .args(["emulate-board", "--link"])
+        .arg(&tty)
+        .arg("--log")
+        .arg(dir.join("board.csv"))
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while std::fs::read_link(&tty).is_err() {
+        assert!(start.elapsed() < Duration::from_secs(20), "no board");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = dir.join("rec");
+    let mut record = Command::new(bin("hand"))
+        .current_dir(root())
+        .args(["record", "--prefix", &prefix, "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(record.stdout.take().unwrap()));
+    let first = lines.next().unwrap().unwrap();
+    assert!(first.starts_with("waiting for a set on"), "{first}");
+    let rest =
+        std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<_>>().join("\n"));
+    let common = [
+        "--config", &cfg, "--prefix", &prefix, "--mode", "realtime", "--linger", "0",
+    ];
+    let set: Vec<_> = ["servo-bridge", "controller", "reference-gen"]
+        .iter()
+        .map(|p| {
+            let mut c = Command::new(bin(p));
+            c.args(common).stderr(Stdio::null());
+            if *p == "servo-bridge" {
+                c.arg("--port").arg(&tty);
+            }
+            c.spawn().unwrap()
+        })
+        .collect();
+    for mut p in set {
+        assert!(p.wait().unwrap().success());
+    }
+    let o = record.wait_with_output().unwrap();
+    let stdout = rest.join().unwrap();
+    // SAFETY: SIGTERM to the child this test started.
+    unsafe { libc::kill(board.id() as i32, libc::SIGTERM) };
+    let _ = board.wait();
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in ["reference.csv", "state.csv", "command.csv", "servo.csv"] {
+        let text = std::fs::read_to_string(out.join(f)).unwrap_or_default();
+        let seq = text.lines().nth(1).and_then(|l| l.split(',').next());
+        assert_eq!(
+            seq,
+            Some("0"),
+            "{f} does not start at the stream's first sample: {stdout}"
+        );
+    }
+}

@@ -57,10 +57,15 @@ impl Attaching {
         self.states.as_ref()
     }
 
-    /// The subscriptions once the reference, state and command streams have theirs (the
-    /// servo stream's when the set has one).
+    /// The subscriptions once the reference, state and command streams have theirs, and the
+    /// servo stream's when the set has one: a servo bridge opens it before its first state, so
+    /// without it they are taken once a state has come (the history keeps it).
     pub fn take(&mut self) -> Option<Inlets> {
-        if self.refs.is_none() || self.states.is_none() || self.cmds.is_none() {
+        if self.refs.is_none() || self.cmds.is_none() {
+            return None;
+        }
+        let stated = self.states.as_ref()?.has_pending().unwrap_or(false);
+        if self.servo.is_none() && !stated {
             return None;
         }
         Some(Inlets {

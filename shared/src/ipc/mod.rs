@@ -360,6 +360,14 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
             .map_err(|e| svc_err(&self.name, "cannot connect to the publishers", e))
     }
 
+    /// Whether a sample is pending (nothing is received).
+    pub fn has_pending(&self) -> Result<bool, IpcError> {
+        let _t = Transport::enter();
+        self.subscriber
+            .has_samples()
+            .map_err(|e| svc_err(&self.name, "cannot look for samples", e))
+    }
+
     /// Publishers currently connected.
     pub fn publishers(&self) -> usize {
         self.service.dynamic_config().number_of_publishers()
