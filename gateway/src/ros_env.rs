@@ -2,16 +2,44 @@
 //! `--ros2-domain` overrides it), how far discovery reaches (`ROS_AUTOMATIC_DISCOVERY_RANGE`),
 //! static peers (`ROS_STATIC_PEERS`) and the QoS of the topics.
 //!
-//! Nothing leaves the box unless asked: unset, the range is LOCALHOST. The DDS stack (RustDDS
-//! 0.15) cannot keep to it: it binds every socket to 0.0.0.0 and, told to use loopback only
-//! (`with_only_networks`), finds its own participant without a locator and floods its log
-//! (tried: dozens of "No locators" warnings a second). So ROS 2 runs only where the range is
-//! SUBNET (or SYSTEM_DEFAULT), asked for; LOCALHOST and OFF are refused with what to do, and
-//! static peers, which RustDDS cannot add, are refused the same way.
+//! Nothing leaves the box unless asked: unset, the range is LOCALHOST, and the DDS stack
+//! (RustDDS 0.15) is told to use loopback only (`with_only_networks(127.0.0.1)`): it advertises
+//! 127.0.0.1 alone, joins no multicast group (Linux's `lo` has none) and finds the other
+//! participants of the host by unicast to their well-known ports on 127.0.0.1, as Fast DDS and
+//! Cyclone DDS do for LOCALHOST. Its receiving sockets stay bound to 0.0.0.0 (RustDDS binds no
+//! other address). Three of its lines are then expected and muted at the default level
+//! ([`LOCALHOST_MUTED`], `-v` shows them). SUBNET (or SYSTEM_DEFAULT) is every interface with
+//! multicast discovery; OFF and static peers, which RustDDS cannot do, are refused with what to
+//! do instead.
 
+use std::net::Ipv4Addr;
+
+use process_cli::log::Muted;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{History, Reliability, WhenFull};
 use ros2_client::QosProfile;
+
+/// What RustDDS says, confined to loopback, that is expected there: it finds no multicast on
+/// `lo` (at start, and again leaving the groups it never joined at exit), and its own
+/// participant, which it reaches only by multicast, has no locator it may send to (a reader
+/// advertised on loopback alone, not yet heard from over loopback: about 20 lines a second).
+pub const LOCALHOST_MUTED: &[Muted] = &[
+    Muted {
+        target: "rustdds::network::udp_listener",
+        starts: "No multicast joins succeeded",
+        contains: "",
+    },
+    Muted {
+        target: "rustdds::network::udp_listener",
+        starts: "leave_multicast_group",
+        contains: "",
+    },
+    Muted {
+        target: "rustdds::rtps::writer",
+        starts: "send_message_to_readers: No locators for RtpsReaderProxy",
+        contains: "unicast_locator_list: [], multicast_locator_list: [], loopback_unicast_locators: [UdpV4(127.0.0.1:",
+    },
+];
 
 /// `--ros2-qos`: what the topics promise their readers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -50,7 +78,7 @@ impl RosQos {
 /// How far automatic discovery reaches (`ROS_AUTOMATIC_DISCOVERY_RANGE`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Range {
-    /// Only this host (refused: see the module's documentation).
+    /// Only this host: DDS on loopback (see the module's documentation).
     Localhost,
     /// Every interface (ROS 2 Jazzy's own default; also `SYSTEM_DEFAULT` here).
     Subnet,
@@ -132,13 +160,7 @@ impl RosSettings {
     pub fn supported(&self) -> Result<(), String> {
         let zenoh = "or republish on Zenoh only (without --ros2), which listens on loopback unless told otherwise";
         match self.range {
-            Range::Subnet => {}
-            Range::Localhost => {
-                return Err(format!(
-                    "ROS 2 would reach the network: the gateway's DDS stack (RustDDS) binds and multicasts on every interface and cannot keep discovery on this host, as ROS_AUTOMATIC_DISCOVERY_RANGE={} asks; set ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET to publish ROS 2 topics on the network (firewall UDP 7400-7600 to bound it), {zenoh}",
-                    if self.range_set { "LOCALHOST" } else { "LOCALHOST (the default when unset)" }
-                ))
-            }
+            Range::Subnet | Range::Localhost => {}
             Range::Off => {
                 return Err(format!(
                     "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: the gateway's DDS stack cannot turn automatic discovery off (its peers would have to be static, which it cannot add either); {zenoh}"
@@ -147,23 +169,36 @@ impl RosSettings {
         }
         if let Some(p) = &self.static_peers {
             return Err(format!(
-                "ROS_STATIC_PEERS={p}: the gateway's DDS stack (RustDDS) cannot add static peers; unset it to find peers by multicast discovery (SUBNET), {zenoh}"
+                "ROS_STATIC_PEERS={p}: the gateway's DDS stack (RustDDS) cannot add static peers; unset it to find the peers of this host (LOCALHOST, the default) or of the network by multicast (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET), {zenoh}"
             ));
         }
         Ok(())
     }
 
-    /// The DDS participant's builder (the domain; discovery on every interface).
+    /// The DDS participant's builder: the domain, and for LOCALHOST loopback only (the lines
+    /// that then come are muted, [`LOCALHOST_MUTED`]).
     pub fn participant(&self) -> DomainParticipantBuilder {
-        DomainParticipantBuilder::new(self.domain)
+        let builder = DomainParticipantBuilder::new(self.domain);
+        match self.range {
+            Range::Localhost => {
+                process_cli::log::mute(LOCALHOST_MUTED);
+                builder.with_only_networks([Ipv4Addr::LOCALHOST])
+            }
+            Range::Subnet | Range::Off => builder,
+        }
     }
 
     /// What the start line says of the ROS 2 side.
     pub fn describe(&self) -> String {
         format!(
-            "ROS 2 domain {}, discovery {}, QoS {}",
+            "ROS 2 domain {}, discovery {}{}, QoS {}",
             self.domain,
             self.range.name(),
+            match (self.range, self.range_set) {
+                (Range::Localhost, false) => " (the default: loopback only)",
+                (Range::Localhost, true) => " (loopback only)",
+                _ => "",
+            },
             self.qos.name()
         )
     }
@@ -224,13 +259,16 @@ mod tests {
             assert!(e.contains(says), "{e}");
         }
         assert!(resolve(Some(233), RosQos::Reliable, env(&[])).is_err());
-        // Only SUBNET, asked for, runs: unset (LOCALHOST), OFF and static peers are refused.
-        let unset = resolve(None, RosQos::Reliable, env(&[]))
+        // LOCALHOST (unset) and SUBNET run; OFF and static peers are refused.
+        assert!(resolve(None, RosQos::Reliable, env(&[]))
             .unwrap()
-            .supported();
-        assert!(unset
-            .unwrap_err()
-            .contains("ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"));
+            .supported()
+            .is_ok());
+        let e = resolve(None, RosQos::Reliable, env(&off))
+            .unwrap()
+            .supported()
+            .unwrap_err();
+        assert!(e.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=OFF"), "{e}");
         let subnet = [("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")];
         assert!(resolve(None, RosQos::Reliable, env(&subnet))
             .unwrap()

@@ -56,6 +56,9 @@ pub fn gateway_with(args: &[&str], env: &[(&str, &str)]) -> (Running, mpsc::Rece
     let mut child = Command::new(bin("hand"))
         .arg("gateway")
         .args(args)
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .env_remove("ROS_STATIC_PEERS")
+        .env_remove("ROS_DOMAIN_ID")
         .envs(env.iter().copied())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -136,4 +139,49 @@ pub fn rows_by_seq(path: &Path) -> HashMap<String, HashMap<String, String>> {
             (row["seq"].clone(), row)
         })
         .collect()
+}
+
+/// The local addresses of the UDP (IPv4) sockets process `pid` holds, as the kernel lists them
+/// (`/proc/net/udp`, matched to the process's descriptors by inode): what `ss -u -a -n -p` shows.
+pub fn udp_bound(pid: u32) -> Vec<std::net::SocketAddrV4> {
+    let inodes: std::collections::HashSet<String> = std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .filter_map(|e| std::fs::read_link(e.ok()?.path()).ok())
+        .filter_map(|l| {
+            let l = l.to_string_lossy().to_string();
+            Some(l.strip_prefix("socket:[")?.strip_suffix(']')?.to_string())
+        })
+        .collect();
+    let table = std::fs::read_to_string(format!("/proc/{pid}/net/udp")).unwrap();
+    table
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let inode = f.get(9)?;
+            let (ip, port) = f.get(1)?.split_once(':')?;
+            // The address is the kernel's u32 in host order (little endian here), in hex.
+            let ip = u32::from_str_radix(ip, 16).ok()?.swap_bytes();
+            let port = u16::from_str_radix(port, 16).ok()?;
+            inodes
+                .contains(*inode)
+                .then(|| std::net::SocketAddrV4::new(ip.into(), port))
+        })
+        .collect()
+}
+
+/// Whether this host has an interface besides loopback that is up and multicast-capable (where
+/// DDS on the network binds a socket of its own).
+pub fn has_multicast_interface() -> bool {
+    let Ok(dir) = std::fs::read_dir("/sys/class/net") else {
+        return false;
+    };
+    dir.filter_map(Result::ok)
+        .filter(|e| e.file_name() != "lo")
+        .any(|e| {
+            let flags = std::fs::read_to_string(e.path().join("flags")).unwrap_or_default();
+            let flags = u32::from_str_radix(flags.trim().trim_start_matches("0x"), 16).unwrap_or(0);
+            // IFF_UP and IFF_MULTICAST.
+            flags & 0x1 != 0 && flags & 0x1000 != 0
+        })
 }

@@ -231,15 +231,32 @@ mod ros {
     }
 }
 
+/// Unset, the range is LOCALHOST: the gateway's DDS on loopback only, read by a subscriber on
+/// loopback only too (so nothing it receives can have come another way).
 #[test]
-fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
-    use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
-    let dir = scratch("gw-ros2");
-    let prefix = format!("gwros{}", std::process::id());
-    let domain = (40 + std::process::id() % 150) as u16;
+fn a_ros2_subscriber_on_this_host_receives_the_joint_states_and_diagnostics() {
+    ros2_subscriber_receives(None);
+}
+
+/// SUBNET, asked for: DDS on every interface, read by a subscriber on every interface.
+#[test]
+fn a_ros2_subscriber_on_the_network_receives_the_joint_states_and_diagnostics() {
+    ros2_subscriber_receives(Some("SUBNET"));
+}
+
+fn ros2_subscriber_receives(range: Option<&str>) {
+    use ros2_client::dds::rustdds::DomainParticipantBuilder;
+    use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions};
+    let tag = range.unwrap_or("lo").to_ascii_lowercase();
+    let dir = scratch(&format!("gw-ros2-{tag}"));
+    let prefix = format!("gwros{}{tag}", std::process::id());
+    let domain = (40 + std::process::id() % 150) as u16 + u16::from(range.is_some());
     let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
     let listen = listen_on(free_port());
-    // DDS on the network, asked for (unset, the range is LOCALHOST, which is refused: below).
+    let env: Vec<(&str, &str)> = range
+        .map(|r| ("ROS_AUTOMATIC_DISCOVERY_RANGE", r))
+        .into_iter()
+        .collect();
     let (gw, gw_lines) = hand_tests::gw::gateway_with(
         &[
             "--prefix",
@@ -250,9 +267,31 @@ fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
             "--ros2-domain",
             &domain.to_string(),
         ],
-        &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")],
+        &env,
     );
-    let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    // The sockets, as `ss` shows them: on LOCALHOST none bound to an interface's address (the
+    // receiving ones are on 0.0.0.0, all RustDDS binds; nothing is sent but to 127.0.0.1); on
+    // SUBNET the multicast sender on each interface.
+    let bound = hand_tests::gw::udp_bound(gw.0.id());
+    let on_interface: Vec<_> = bound
+        .iter()
+        .filter(|a| !a.ip().is_loopback() && !a.ip().is_unspecified())
+        .collect();
+    assert!(bound.len() >= 4, "{bound:?}");
+    match range {
+        None => assert!(on_interface.is_empty(), "{bound:?}"),
+        Some(_) if hand_tests::gw::has_multicast_interface() => {
+            assert!(!on_interface.is_empty(), "{bound:?}")
+        }
+        Some(_) => {}
+    }
+    let participant = match range {
+        None => DomainParticipantBuilder::new(domain)
+            .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
+            .build(),
+        Some(_) => DomainParticipantBuilder::new(domain).build(),
+    };
+    let ctx = Context::from_domain_participant(participant.unwrap()).unwrap();
     let mut node = ctx
         .new_node(
             NodeName::new("/test", "listener").unwrap(),
@@ -399,11 +438,10 @@ fn a_ros2_subscriber_receives_the_joint_states_and_diagnostics() {
     }
 }
 
-/// ROS 2 over DDS reaches the network, which the gateway's DDS stack cannot confine: unless
-/// `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` asks for it, `--ros2` is refused before anything opens,
-/// saying what to set; so are static peers and a bad domain.
+/// What the gateway's DDS stack cannot do is refused before anything opens (exit 2), saying
+/// what to set: discovery OFF, static peers, a bad domain or QoS. (Unset, LOCALHOST, runs: above.)
 #[test]
-fn ros2_runs_only_where_the_network_is_asked_for() {
+fn ros2_refuses_what_its_dds_stack_cannot_do() {
     let run = |env: &[(&str, &str)], extra: &[&str]| {
         let mut c = Command::new(bin("hand-gateway"));
         c.args(["--prefix", "gw-refused", "--ros2"])
@@ -417,19 +455,12 @@ fn ros2_runs_only_where_the_network_is_asked_for() {
             String::from_utf8_lossy(&o.stderr).to_string(),
         )
     };
-    let (code, err) = run(&[], &[]);
-    assert_eq!(code, Some(2), "{err}");
+    let (code, err) = run(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")], &[]);
     assert!(
-        err.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"),
+        code == Some(2) && err.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=OFF"),
         "{err}"
     );
-    let (code, err) = run(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")], &[]);
-    assert_eq!(code, Some(2), "{err}");
-    let peers = [
-        ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET"),
-        ("ROS_STATIC_PEERS", "10.1.2.3"),
-    ];
-    let (code, err) = run(&peers, &[]);
+    let (code, err) = run(&[("ROS_STATIC_PEERS", "10.1.2.3")], &[]);
     assert!(
         code == Some(2) && err.contains("ROS_STATIC_PEERS=10.1.2.3"),
         "{err}"

@@ -62,11 +62,8 @@ pub fn start(mode: GatewayMode, prefix: &str, rate: u32) -> Result<Option<Beside
         &format!("tcp/127.0.0.1:{port}"),
     ]);
     if mode == GatewayMode::Ros2 {
+        // DDS as the environment says (unset: LOCALHOST, loopback only).
         cmd.arg("--ros2");
-        // Asked for: DDS on the network (the gateway refuses ROS 2 unless the range is SUBNET).
-        if std::env::var_os("ROS_AUTOMATIC_DISCOVERY_RANGE").is_none() {
-            cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET");
-        }
     }
     let notify = Notify::new()?;
     notify.pass_to(&mut cmd);

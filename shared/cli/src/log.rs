@@ -4,12 +4,17 @@
 //! level is `RUST_LOG` when set, else info (`-q`: warn, `-v`: debug, `-vv`: trace).
 
 use std::fmt;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
 
+use tracing::field::{Field, Visit};
 use tracing::{Event, Level, Subscriber};
 use tracing_subscriber::fmt::format::Writer;
 use tracing_subscriber::fmt::{FmtContext, FormatEvent, FormatFields};
+use tracing_subscriber::layer::{Context, SubscriberExt};
 use tracing_subscriber::registry::LookupSpan;
-use tracing_subscriber::EnvFilter;
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::{EnvFilter, Layer};
 
 /// Keeps the log writer alive; dropping it flushes what is queued.
 pub type LogGuard = Option<tracing_appender::non_blocking::WorkerGuard>;
@@ -77,17 +82,95 @@ fn lossy<W: std::io::Write + Send + 'static>(
         .finish(out)
 }
 
+/// A library's line that a process knows to be expected where it runs and not the user's to
+/// act on: shown from `-v` (or with `RUST_LOG`), muted at the default and quiet levels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Muted {
+    /// The line's target (the library's module path) starts with this.
+    pub target: &'static str,
+    /// Its message starts with this.
+    pub starts: &'static str,
+    /// And contains this (empty: anything).
+    pub contains: &'static str,
+}
+
+impl Muted {
+    fn matches(&self, target: &str, message: &str) -> bool {
+        target.starts_with(self.target)
+            && message.starts_with(self.starts)
+            && message.contains(self.contains)
+    }
+}
+
+static MUTED: OnceLock<&'static [Muted]> = OnceLock::new();
+/// Whether the level is a default one (no `RUST_LOG`, verbosity 0 or quiet).
+static DEFAULT_LEVEL: AtomicBool = AtomicBool::new(true);
+
+/// Mute these lines at the default levels from now on (once per process; a second call is
+/// refused and returns false). Each line logged is then read for its message, so only a
+/// process whose libraries log rarely (the gateway) mutes anything.
+pub fn mute(lines: &'static [Muted]) -> bool {
+    MUTED.set(lines).is_ok()
+}
+
+/// The message and, for a line that came through the `log` crate, its original target.
+#[derive(Default)]
+struct Text {
+    message: String,
+    log_target: Option<String>,
+}
+
+impl Visit for Text {
+    fn record_str(&mut self, field: &Field, value: &str) {
+        match field.name() {
+            "message" => self.message = value.to_string(),
+            "log.target" => self.log_target = Some(value.to_string()),
+            _ => {}
+        }
+    }
+
+    fn record_debug(&mut self, field: &Field, value: &dyn fmt::Debug) {
+        if field.name() == "message" {
+            self.message = format!("{value:?}");
+        }
+    }
+}
+
+/// Drops the [`mute`]d lines.
+struct Muting;
+
+impl<S: Subscriber> Layer<S> for Muting {
+    fn event_enabled(&self, event: &Event<'_>, _: Context<'_, S>) -> bool {
+        let Some(rules) = MUTED.get() else {
+            return true;
+        };
+        if !DEFAULT_LEVEL.load(Ordering::Relaxed) {
+            return true;
+        }
+        let mut text = Text::default();
+        event.record(&mut text);
+        let target = text
+            .log_target
+            .as_deref()
+            .unwrap_or(event.metadata().target());
+        !rules.iter().any(|m| m.matches(target, &text.message))
+    }
+}
+
 /// Install the process's subscriber (once; a second call leaves the first in place) and set
 /// iceoryx2's own level from `IOX2_LOG_LEVEL`, Error by default.
 pub fn init_logging(process: &'static str, verbosity: i8) -> LogGuard {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let filter =
-        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level(verbosity)));
+    let from_env = EnvFilter::try_from_default_env().ok();
+    DEFAULT_LEVEL.store(from_env.is_none() && verbosity <= 0, Ordering::Relaxed);
+    let filter = from_env.unwrap_or_else(|| EnvFilter::new(level(verbosity)));
     let (writer, guard) = lossy(std::io::stderr());
     let installed = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(writer)
         .event_format(Lines { process })
+        .finish()
+        .with(Muting)
         .try_init()
         .is_ok();
     installed.then_some(guard)
@@ -139,6 +222,60 @@ mod tests {
         let (r, w) = pipe();
         drop(r);
         assert!(flood(w, 10_000), "logging blocked or died on a closed pipe");
+    }
+
+    /// The lines written to a buffer by a subscriber with the muting layer.
+    #[derive(Clone, Default)]
+    struct Buffer(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Buffer {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn muted_lines_go_at_the_default_level_and_nothing_else() {
+        static RULES: &[Muted] = &[Muted {
+            target: "lib::net",
+            starts: "No locators for",
+            contains: "list: []",
+        }];
+        assert!(mute(RULES));
+        assert!(!mute(RULES), "muted once per process");
+        let buf = Buffer::default();
+        let out = buf.clone();
+        let sub = tracing_subscriber::fmt()
+            .with_writer(move || out.clone())
+            .event_format(Lines { process: "test" })
+            .finish()
+            .with(Muting);
+        let log_all = || {
+            tracing::warn!(target: "lib::net::writer", "No locators for reader {{ list: [] }}");
+            tracing::warn!(target: "lib::net::writer", "No locators for reader {{ list: [1] }}");
+            tracing::warn!(target: "lib::other", "No locators for reader {{ list: [] }}");
+            tracing::warn!(target: "lib::net", "something else {{ list: [] }}");
+        };
+        tracing::subscriber::with_default(sub, || {
+            log_all();
+            DEFAULT_LEVEL.store(false, Ordering::Relaxed);
+            log_all();
+            DEFAULT_LEVEL.store(true, Ordering::Relaxed);
+        });
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        // At the default level the first line is muted; with -v (or RUST_LOG) all four show.
+        assert_eq!(lines.len(), 3 + 4, "{text}");
+        assert!(lines[0].ends_with("{ list: [1] }"), "{text}");
+        assert!(
+            lines[1].ends_with("No locators for reader { list: [] }"),
+            "{text}"
+        );
+        assert!(lines[2].ends_with("something else { list: [] }"), "{text}");
     }
 
     #[test]
