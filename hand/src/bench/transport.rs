@@ -146,7 +146,8 @@ impl<P: Payload> Iox<P> {
         } else {
             (Stream::Command, Stream::Reference)
         };
-        let inp = Inlet::open_for(&node, &bus, recv_on, 4, wake)?;
+        // A buffer of one, as the set's consumers have (a round trip has one sample in flight).
+        let inp = Inlet::open_for(&node, &bus, recv_on, 1, wake)?;
         let out = Outlet::open(&node, &bus, send_on)?;
         Ok(Iox {
             _node: node,
