@@ -193,6 +193,15 @@ const COLORS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
+/// A figure of a run to draw: its file's stem, title, y axis, panels' lines and layout.
+type Job<'a> = (
+    &'a str,
+    &'a str,
+    &'a str,
+    &'a [Vec<Line<'static>>],
+    &'a Layout,
+);
+
 /// Draw every figure the run directory has data for; returns their paths.
 pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
     register_font()?;
@@ -209,7 +218,6 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
     }
     let (name, what) = labels(dir);
     let t = traj.col("t")?;
-    let mut out = Vec::new();
     let figure = |file: &str, title: &str, axis: &str, rows: &[Vec<Line<'static>>], l: &Layout| {
         let p = dir.join(format!("{file}.png"));
         panels::panels(&p, &format!("{name}: {title} — {what}"), axis, rows, l).map(|()| p)
@@ -230,13 +238,6 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
         ])
     })?;
     let plain = Layout::default();
-    out.push(figure(
-        "angles",
-        "joint angles",
-        "angle [deg]",
-        &angles,
-        &plain,
-    )?);
     let errors = per_joint(&|j| {
         let z = traj.col(&format!("z{j}"))?;
         let q = traj.col(&format!("q{j}"))?;
@@ -248,28 +249,48 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
         captions: None,
         split_at: Some(crate::summary::ERROR_WINDOW_START_S),
     };
-    out.push(figure(
-        "errors",
-        "tracking error",
-        "error [deg]",
-        &errors,
-        &split,
-    )?);
     let torques = per_joint(&|j| {
         let tau = traj.col(&format!("tau{j}"))?;
         let mnm = t.iter().zip(tau).map(|(t, v)| (*t, v * 1e3)).collect();
         Ok(vec![Line::solid("torque τ", mnm, COLORS[2])])
     })?;
-    out.push(figure(
-        "torques",
-        "joint torques",
-        "torque [mN m]",
-        &torques,
-        &plain,
-    )?);
-    // Process runs: latency and jitter from the per-stream stamps.
-    out.extend(latency::latency_and_jitter(dir, &name, &what)?);
-    Ok(out)
+    let jobs: [Job; 3] = [
+        ("angles", "joint angles", "angle [deg]", &angles, &plain),
+        ("errors", "tracking error", "error [deg]", &errors, &split),
+        (
+            "torques",
+            "joint torques",
+            "torque [mN m]",
+            &torques,
+            &plain,
+        ),
+    ];
+    // Each figure is drawn on a thread of its own (drawing them one after the other was a
+    // fifth of the main job's wall time).
+    std::thread::scope(|s| {
+        // Process runs: latency and jitter from the per-stream stamps.
+        let latency = s.spawn(|| latency::latency_and_jitter(dir, &name, &what));
+        let drawn: Vec<_> = jobs
+            .iter()
+            .map(|&(file, title, axis, rows, l)| {
+                s.spawn(move || figure(file, title, axis, rows, l))
+            })
+            .collect();
+        // A drawing that panicked panics here, as it would have drawn on this thread.
+        let join = |h: std::thread::ScopedJoinHandle<'_, _>| {
+            h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
+        };
+        let mut out = Vec::new();
+        for h in drawn {
+            out.push(join(h)?);
+        }
+        out.extend(
+            latency
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e))?,
+        );
+        Ok(out)
+    })
 }
 
 /// Figures of whatever was recorded, also after a failed run: per finger, and the fingertip
