@@ -218,10 +218,6 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
     }
     let (name, what) = labels(dir);
     let t = traj.col("t")?;
-    let figure = |file: &str, title: &str, axis: &str, rows: &[Vec<Line<'static>>], l: &Layout| {
-        let p = dir.join(format!("{file}.png"));
-        panels::panels(&p, &format!("{name}: {title} — {what}"), axis, rows, l).map(|()| p)
-    };
     let per_joint =
         |f: &dyn Fn(usize) -> Result<Vec<Line<'static>>>| -> Result<Vec<Vec<Line<'static>>>> {
             (1..=n).map(f).collect()
@@ -265,11 +261,20 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             &plain,
         ),
     ];
+    draw_all(dir, &name, &what, &jobs)
+}
+
+/// Draw `jobs` and the latency figures of the run in `dir`; their paths, in that order.
+fn draw_all(dir: &Path, name: &str, what: &str, jobs: &[Job]) -> Result<Vec<PathBuf>> {
+    let figure = |file: &str, title: &str, axis: &str, rows: &[Vec<Line<'static>>], l: &Layout| {
+        let p = dir.join(format!("{file}.png"));
+        panels::panels(&p, &format!("{name}: {title} — {what}"), axis, rows, l).map(|()| p)
+    };
     // Each figure is drawn on a thread of its own (drawing them one after the other was a
     // fifth of the main job's wall time).
     std::thread::scope(|s| {
         // Process runs: latency and jitter from the per-stream stamps.
-        let latency = s.spawn(|| latency::latency_and_jitter(dir, &name, &what));
+        let latency = s.spawn(|| latency::latency_and_jitter(dir, name, what));
         let drawn: Vec<_> = jobs
             .iter()
             .map(|&(file, title, axis, rows, l)| {
