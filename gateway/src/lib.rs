@@ -5,6 +5,7 @@
 //! publishes: it accepts nothing from the network and writes nothing into the set.
 
 mod decimate;
+mod loopback;
 pub mod ros_env;
 mod ros_out;
 mod tap;
@@ -114,9 +115,13 @@ pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         rate_text(args.rate),
         args.prefix,
         zenoh.listen,
-        match &ros_settings {
-            Some(s) => format!(" and ROS 2 ({})", s.describe()),
-            None => String::new(),
+        match (&ros_settings, ros.as_ref().and_then(|r| r.on_lo)) {
+            (Some(s), None) => format!(" and ROS 2 ({})", s.describe()),
+            (Some(s), Some(n)) => format!(
+                " and ROS 2 ({}; its {n} UDP sockets receive over `lo` only)",
+                s.describe()
+            ),
+            (None, _) => String::new(),
         }
     );
     let (mut tx, rx) = rtrb::RingBuffer::<Item>::new(RING);

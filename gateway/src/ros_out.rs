@@ -99,6 +99,23 @@ struct Finger {
     misses_reported: u64,
 }
 
+/// What binding the DDS sockets to loopback did (LOCALHOST): a warning when the kernel refused
+/// or there was nothing to bind, and for the start line the sockets bound.
+fn report_confined(c: &crate::loopback::Confined) -> Option<usize> {
+    match c.refused.first() {
+        None if c.bound > 0 => return Some(c.bound),
+        None => tracing::warn!(
+            "ROS 2: found no UDP socket of the DDS stack to bind to loopback; it may receive on every interface (it sends only to 127.0.0.1)"
+        ),
+        Some((fd, e)) => tracing::warn!(
+            "ROS 2: the kernel refused to bind the DDS stack's sockets to loopback (descriptor {fd}: {e}; it needs Linux 5.7 or later, or CAP_NET_RAW): {} of {} bound, the others receive on every interface (it sends only to 127.0.0.1)",
+            c.bound,
+            c.bound + c.refused.len()
+        ),
+    }
+    None
+}
+
 /// Fields drop in their order: the publishers before the node, the node before the DDS context
 /// (a writer removed after its participant is gone is an error line of the DDS stack's).
 pub struct RosOut {
@@ -111,6 +128,8 @@ pub struct RosOut {
     /// See [`crate::wall_anchor_ns`].
     anchor_ns: i64,
     last_diagnostics: Instant,
+    /// The DDS stack's UDP sockets bound to `lo` (LOCALHOST; none: not bound).
+    pub on_lo: Option<usize>,
     /// Messages published, and publishes that failed.
     pub published: u64,
     pub failed: u64,
@@ -123,10 +142,17 @@ impl RosOut {
             ros2_client::COMPILED_ROS_DISTRO
         );
         let domain = settings.domain;
+        let before = crate::loopback::snapshot();
         let participant = settings
             .participant()
             .build()
             .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
+        let on_lo = match settings.range {
+            crate::ros_env::Range::Localhost => {
+                report_confined(&crate::loopback::confine_new(&before))
+            }
+            _ => None,
+        };
         let context = Context::from_domain_participant(participant)
             .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
         let node_name = NodeName::new("/hand", &format!("gateway_{}", ros_token(prefix)))
@@ -154,6 +180,7 @@ impl RosOut {
             fingers: Vec::new(),
             diagnostics,
             last_diagnostics: Instant::now(),
+            on_lo,
             published: 0,
             failed: 0,
         })

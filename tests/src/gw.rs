@@ -170,6 +170,23 @@ pub fn udp_bound(pid: u32) -> Vec<std::net::SocketAddrV4> {
         .collect()
 }
 
+/// The local addresses of the UDP sockets of process `pid` as `ss -u -a -n -p` prints them,
+/// with the device a socket is bound to (`0.0.0.0%lo:7410`). Panics where iproute2's `ss` is
+/// not installed.
+pub fn udp_with_devices(pid: u32) -> Vec<String> {
+    let out = Command::new("ss")
+        .args(["-u", "-a", "-n", "-p", "-H"])
+        .output()
+        .expect("`ss` (iproute2) lists the gateway's sockets: install iproute2");
+    assert!(out.status.success(), "ss: {out:?}");
+    let needle = format!("pid={pid},");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.contains(&needle))
+        .filter_map(|l| l.split_whitespace().nth(3).map(str::to_string))
+        .collect()
+}
+
 /// Whether this host has an interface besides loopback that is up and multicast-capable (where
 /// DDS on the network binds a socket of its own).
 pub fn has_multicast_interface() -> bool {

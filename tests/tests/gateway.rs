@@ -235,22 +235,68 @@ mod ros {
 /// loopback only too (so nothing it receives can have come another way).
 #[test]
 fn a_ros2_subscriber_on_this_host_receives_the_joint_states_and_diagnostics() {
-    ros2_subscriber_receives(None);
+    ros2_subscriber_receives(None, Sub::Loopback);
 }
 
 /// SUBNET, asked for: DDS on every interface, read by a subscriber on every interface.
 #[test]
 fn a_ros2_subscriber_on_the_network_receives_the_joint_states_and_diagnostics() {
-    ros2_subscriber_receives(Some("SUBNET"));
+    ros2_subscriber_receives(Some("SUBNET"), Sub::Network);
 }
 
-fn ros2_subscriber_receives(range: Option<&str>) {
+/// The gateway on LOCALHOST (its sockets bound to `lo`) and a ROS 2 node of the same host on
+/// the network (SUBNET: it advertises the host's interface addresses): as in ROS 2 Jazzy, the
+/// two find each other.
+#[test]
+fn a_ros2_subscriber_of_this_host_on_the_network_receives_from_a_localhost_gateway() {
+    ros2_subscriber_receives(None, Sub::Network);
+}
+
+/// The gateway's sockets, as `ss` shows them. On LOCALHOST every one is bound to the device
+/// `lo` (`0.0.0.0%lo:<port>`: it receives only what arrives over loopback) and none to an
+/// interface's address; on SUBNET none is bound to `lo`, and the multicast sender is on each
+/// interface's address (where the host has a multicast interface).
+fn check_sockets(pid: u32, localhost: bool) {
+    let bound = hand_tests::gw::udp_bound(pid);
+    let on_interface: Vec<_> = bound
+        .iter()
+        .filter(|a| !a.ip().is_loopback() && !a.ip().is_unspecified())
+        .collect();
+    assert!(bound.len() >= 4, "{bound:?}");
+    let shown = hand_tests::gw::udp_with_devices(pid);
+    assert_eq!(shown.len(), bound.len(), "{shown:?} against {bound:?}");
+    let on_lo = shown.iter().filter(|a| a.contains("%lo:")).count();
+    if localhost {
+        assert!(on_interface.is_empty(), "{bound:?}");
+        assert_eq!(on_lo, shown.len(), "every socket bound to lo: {shown:?}");
+    } else {
+        assert_eq!(on_lo, 0, "{shown:?}");
+        if hand_tests::gw::has_multicast_interface() {
+            assert!(!on_interface.is_empty(), "{bound:?}")
+        }
+    }
+}
+
+/// Where the test's subscriber looks for participants.
+#[derive(Clone, Copy, PartialEq)]
+enum Sub {
+    Loopback,
+    Network,
+}
+
+fn ros2_subscriber_receives(range: Option<&str>, sub: Sub) {
     use ros2_client::dds::rustdds::DomainParticipantBuilder;
     use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions};
-    let tag = range.unwrap_or("lo").to_ascii_lowercase();
+    let tag = format!(
+        "{}{}",
+        range.unwrap_or("lo").to_ascii_lowercase(),
+        if sub == Sub::Network { "n" } else { "" }
+    );
     let dir = scratch(&format!("gw-ros2-{tag}"));
     let prefix = format!("gwros{}{tag}", std::process::id());
-    let domain = (40 + std::process::id() % 150) as u16 + u16::from(range.is_some());
+    let domain = (40 + std::process::id() % 150) as u16
+        + u16::from(range.is_some())
+        + 2 * u16::from(sub == Sub::Network);
     let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
     let listen = listen_on(free_port());
     let env: Vec<(&str, &str)> = range
@@ -269,27 +315,12 @@ fn ros2_subscriber_receives(range: Option<&str>) {
         ],
         &env,
     );
-    // The sockets, as `ss` shows them: on LOCALHOST none bound to an interface's address (the
-    // receiving ones are on 0.0.0.0, all RustDDS binds; nothing is sent but to 127.0.0.1); on
-    // SUBNET the multicast sender on each interface.
-    let bound = hand_tests::gw::udp_bound(gw.0.id());
-    let on_interface: Vec<_> = bound
-        .iter()
-        .filter(|a| !a.ip().is_loopback() && !a.ip().is_unspecified())
-        .collect();
-    assert!(bound.len() >= 4, "{bound:?}");
-    match range {
-        None => assert!(on_interface.is_empty(), "{bound:?}"),
-        Some(_) if hand_tests::gw::has_multicast_interface() => {
-            assert!(!on_interface.is_empty(), "{bound:?}")
-        }
-        Some(_) => {}
-    }
-    let participant = match range {
-        None => DomainParticipantBuilder::new(domain)
+    check_sockets(gw.0.id(), range.is_none());
+    let participant = match sub {
+        Sub::Loopback => DomainParticipantBuilder::new(domain)
             .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
             .build(),
-        Some(_) => DomainParticipantBuilder::new(domain).build(),
+        Sub::Network => DomainParticipantBuilder::new(domain).build(),
     };
     let ctx = Context::from_domain_participant(participant.unwrap()).unwrap();
     let mut node = ctx

@@ -1,0 +1,133 @@
+//! LOCALHOST's receiving side: RustDDS 0.15 binds every socket it opens to 0.0.0.0 (it has no
+//! option for an address), so a datagram from another host would reach it. Once the DDS
+//! participant is built, the UDP sockets it opened are bound to the loopback device
+//! (`SO_BINDTODEVICE` "lo": the kernel then delivers to them only what arrives over `lo`, and
+//! `ss` shows them as `0.0.0.0%lo:<port>`). Sending is unchanged: a socket bound to `lo` still
+//! reaches this host's own addresses, and RustDDS confined to loopback sends nowhere else.
+//!
+//! Which sockets are the DDS stack's: those of this process that did not exist before the
+//! participant was built (its constructor opens them all before it returns), of the Internet
+//! families and datagram type. Setting the option needs Linux 5.7 or later (before: the
+//! CAP_NET_RAW capability); where it fails the gateway says so and runs unconfined.
+
+use std::collections::HashSet;
+use std::ffi::OsString;
+use std::os::fd::{AsRawFd, BorrowedFd, RawFd};
+
+use nix::sys::socket::{
+    getsockname, getsockopt, setsockopt, sockopt, AddressFamily, SockType, SockaddrLike,
+    SockaddrStorage,
+};
+
+/// This process's open sockets: descriptor and inode.
+fn sockets() -> Vec<(RawFd, u64)> {
+    let Ok(dir) = std::fs::read_dir("/proc/self/fd") else {
+        return Vec::new();
+    };
+    dir.filter_map(|e| {
+        let e = e.ok()?;
+        let fd: RawFd = e.file_name().to_str()?.parse().ok()?;
+        let link = std::fs::read_link(e.path()).ok()?;
+        let inode = link
+            .to_str()?
+            .strip_prefix("socket:[")?
+            .strip_suffix(']')?
+            .parse()
+            .ok()?;
+        Some((fd, inode))
+    })
+    .collect()
+}
+
+/// The inodes of this process's sockets now (before the DDS participant is built).
+pub fn snapshot() -> HashSet<u64> {
+    sockets().into_iter().map(|(_, inode)| inode).collect()
+}
+
+/// What [`confine_new`] did.
+#[derive(Debug, Default)]
+pub struct Confined {
+    /// UDP sockets bound to `lo`.
+    pub bound: usize,
+    /// Those the kernel refused, with its reason.
+    pub refused: Vec<(RawFd, nix::Error)>,
+}
+
+/// Whether `fd` is an Internet datagram socket (what RustDDS opens; iceoryx2's and the
+/// journal's are Unix ones).
+fn is_udp(fd: &BorrowedFd) -> bool {
+    let datagram = matches!(getsockopt(fd, sockopt::SockType), Ok(SockType::Datagram));
+    let inet = getsockname::<SockaddrStorage>(fd.as_raw_fd())
+        .ok()
+        .and_then(|a| a.family())
+        .is_some_and(|f| matches!(f, AddressFamily::Inet | AddressFamily::Inet6));
+    datagram && inet
+}
+
+/// Bind to `lo` every UDP socket of this process that is not in `before`.
+pub fn confine_new(before: &HashSet<u64>) -> Confined {
+    let mut out = Confined::default();
+    let lo = OsString::from("lo");
+    for (raw, inode) in sockets() {
+        if before.contains(&inode) {
+            continue;
+        }
+        // SAFETY: `raw` was listed open in /proc/self/fd a moment ago and the DDS stack that
+        // owns it closes its sockets only when the participant is dropped, which is after this
+        // returns; the borrow ends with this iteration. The inode is checked again on the
+        // descriptor itself, so a number closed and reused meanwhile is left alone.
+        let fd = unsafe { BorrowedFd::borrow_raw(raw) };
+        let same = nix::sys::stat::fstat(fd).is_ok_and(|st| st.st_ino == inode);
+        if !same || !is_udp(&fd) {
+            continue;
+        }
+        match setsockopt(&fd, sockopt::BindToDevice, &lo) {
+            Ok(()) => out.bound += 1,
+            Err(e) => out.refused.push((raw, e)),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::net::UdpSocket;
+    use std::os::fd::AsFd;
+
+    fn bound_to_lo(fd: &BorrowedFd) -> bool {
+        getsockopt(fd, sockopt::BindToDevice).is_ok_and(|d| d == "lo")
+    }
+
+    /// Only the sockets opened after the snapshot, and only the UDP ones, are bound; a
+    /// datagram over loopback still arrives.
+    #[test]
+    fn binds_the_new_udp_sockets_only() {
+        let old = UdpSocket::bind("0.0.0.0:0").unwrap();
+        let before = snapshot();
+        let new = UdpSocket::bind("0.0.0.0:0").unwrap();
+        let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let (unix, _) = std::os::unix::net::UnixDatagram::pair().unwrap();
+        let done = confine_new(&before);
+        if let Some((_, e)) = done.refused.first() {
+            // An old kernel without the capability: nothing to check here.
+            assert_eq!(*e, nix::Error::EPERM, "{done:?}");
+            return;
+        }
+        assert!(done.bound >= 1, "{done:?}");
+        assert!(bound_to_lo(&new.as_fd()));
+        assert!(
+            !bound_to_lo(&old.as_fd()),
+            "a socket of before is left alone"
+        );
+        assert!(!bound_to_lo(&tcp.as_fd()));
+        assert!(!bound_to_lo(&unix.as_fd()));
+        let port = new.local_addr().unwrap().port();
+        let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+        sender.send_to(b"k", ("127.0.0.1", port)).unwrap();
+        new.set_read_timeout(Some(std::time::Duration::from_secs(2)))
+            .unwrap();
+        let mut buf = [0u8; 4];
+        assert_eq!(new.recv(&mut buf).unwrap(), 1, "loopback still arrives");
+    }
+}
