@@ -169,7 +169,7 @@ impl RosSettings {
         }
         if let Some(p) = &self.static_peers {
             return Err(format!(
-                "ROS_STATIC_PEERS={p}: the gateway's DDS stack (RustDDS) cannot add static peers; unset it to find the peers of this host (LOCALHOST, the default) or of the network by multicast (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET), {zenoh}"
+                "ROS_STATIC_PEERS={p}: the gateway's DDS stack (RustDDS) cannot add static peers; unset it: a peer that names this host in its own ROS_STATIC_PEERS finds the gateway run with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (it answers discovery sent to it), the peers of this host find it by default (LOCALHOST) and those of the network by multicast with SUBNET; {zenoh}"
             ));
         }
         Ok(())
