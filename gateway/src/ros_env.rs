@@ -2,15 +2,16 @@
 //! `--ros2-domain` overrides it), how far discovery reaches (`ROS_AUTOMATIC_DISCOVERY_RANGE`),
 //! static peers (`ROS_STATIC_PEERS`) and the QoS of the topics.
 //!
-//! Nothing leaves the box unless asked: unset, the range is LOCALHOST, and the DDS stack
-//! (RustDDS 0.15) is told to use loopback only (`with_only_networks(127.0.0.1)`): it advertises
-//! 127.0.0.1 alone, joins no multicast group (Linux's `lo` has none) and finds the other
-//! participants of the host by unicast to their well-known ports on 127.0.0.1, as Fast DDS and
-//! Cyclone DDS do for LOCALHOST. Its receiving sockets stay bound to 0.0.0.0 (RustDDS binds no
-//! other address). Three of its lines are then expected and muted at the default level
-//! ([`LOCALHOST_MUTED`], `-v` shows them). SUBNET (or SYSTEM_DEFAULT) is every interface with
-//! multicast discovery; OFF and static peers, which RustDDS cannot do, are refused with what to
-//! do instead.
+//! Nothing leaves the box unless asked: unset, the range is LOCALHOST (ROS 2 Jazzy's own default
+//! is SUBNET; the gateway's is the narrower one), and the DDS stack (RustDDS 0.15) is told to
+//! use loopback only (`with_only_networks(127.0.0.1)`): it advertises 127.0.0.1 alone, joins no
+//! multicast group (Linux's `lo` has none) and finds the other participants of the host by
+//! unicast to their well-known ports on 127.0.0.1, as Fast DDS and Cyclone DDS do for
+//! LOCALHOST. Its receiving sockets, which RustDDS binds to 0.0.0.0, are then bound to the
+//! loopback device (the gateway's `loopback` module). Three of its lines are then expected and
+//! muted at the default level ([`LOCALHOST_MUTED`], `-v` shows them). SUBNET (or
+//! SYSTEM_DEFAULT) is every interface with multicast discovery; OFF (no node would be reached)
+//! and static peers (RustDDS cannot add them) are refused with what to do instead.
 
 use std::net::Ipv4Addr;
 
@@ -82,7 +83,7 @@ pub enum Range {
     Localhost,
     /// Every interface (ROS 2 Jazzy's own default; also `SYSTEM_DEFAULT` here).
     Subnet,
-    /// No automatic discovery at all (refused likewise).
+    /// No discovery at all, of no node (refused: the topics would reach no one).
     Off,
 }
 
@@ -156,14 +157,15 @@ pub fn resolve(
 }
 
 impl RosSettings {
-    /// Refuse what the DDS stack cannot do (see the module's documentation), saying what to do.
+    /// Refuse what the DDS stack cannot do and what would reach no one (see the module's
+    /// documentation), saying what to do.
     pub fn supported(&self) -> Result<(), String> {
         let zenoh = "or republish on Zenoh only (without --ros2), which listens on loopback unless told otherwise";
         match self.range {
             Range::Subnet | Range::Localhost => {}
             Range::Off => {
                 return Err(format!(
-                    "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: the gateway's DDS stack cannot turn automatic discovery off (its peers would have to be static, which it cannot add either); {zenoh}"
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: a ROS 2 node with OFF discovers no other node, not even on this host (static peers or not), so --ros2 would reach no one; unset it (LOCALHOST: the nodes of this host) or set SUBNET (the network), {zenoh}"
                 ))
             }
         }
