@@ -31,6 +31,19 @@ struct Finger {
     answered: Option<u64>,
     /// It answered its last period.
     done: bool,
+    /// The answered reference, the state and the torques its next period is planned from once
+    /// the period is answered ([`close`]).
+    pending: Option<Pending>,
+}
+
+/// What [`plan`] takes, kept from a finger's answer until its period closes: planning (the
+/// window's check, the prediction, the shifted window) once every finger has answered, half a
+/// period on in realtime, keeps it off the path of the fingers answered after this one and of
+/// the plants answering the commands.
+struct Pending {
+    sample: Received<ReferenceSample>,
+    x: Known,
+    tau: [f64; shared::model::MAX_JOINTS],
 }
 
 /// What the loop counts besides the ports' own counters.
@@ -67,13 +80,17 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             known: None,
             answered: None,
             done: false,
+            pending: None,
         });
     }
     // Declared after the services: normal priority again before they are torn down.
     let _rt = shared::rt::LeaveOnDrop;
     shared::process::sd::ready("controller");
     let guard = LoopGuard::enter();
-    let finished = run_loop(&mut fingers, stop)?;
+    let finished = run_loop(&mut fingers, stop);
+    // A stop between an answer and its period's close: the window is still checked (counted).
+    plan_pending(&mut fingers);
+    let finished = finished?;
     drop(guard);
     if !finished {
         return Ok(());
@@ -225,29 +242,31 @@ fn answered(fingers: &[Finger], period: &Period, period_ns: u64) -> bool {
 }
 
 /// The period is answered: the next reference is due one period after this one's deadline
-/// (realtime), and every finger's next gains are computed (`predicted`; nothing otherwise)
-/// half a period on in realtime, when the stages after this one (the plant or bridge
-/// answering the commands) are done with the machine. On a box with fewer cores than
-/// processes a solve right after the commands would delay them.
+/// (realtime), and every finger's next period is planned and its gains computed (`predicted`;
+/// nothing otherwise) half a period on in realtime, when the stages after this one (the plant
+/// or bridge answering the commands) are done with the machine. On a box with fewer cores than
+/// processes, planning or solving right after the commands would delay them.
 fn close(fingers: &mut [Finger], period: &mut Period, waker: &mut Waker, period_ns: u64) {
     period.open = false;
     if period.scheduled_ns != 0 {
         waker.expect(period.scheduled_ns + period_ns);
     }
-    if !fingers.iter().any(|f| f.controller.planned()) {
+    if !fingers.iter().any(|f| f.pending.is_some()) {
         return;
     }
     if period.scheduled_ns != 0 {
         shared::clock::sleep_until(period.scheduled_ns + period_ns / 2);
     }
+    plan_pending(fingers);
     for f in fingers.iter_mut() {
         f.controller.solve_ahead();
     }
 }
 
 /// Finger `f`'s answer to `sample`: one step at its newest state (in lockstep, the state of
-/// the same period, waited for), published, and the next period planned (`predicted`). The
-/// period and its deadline, or None when stopped while waiting.
+/// the same period, waited for), published, and what the next period is planned from kept for
+/// the period's close (`predicted`). The period and its deadline, or None when stopped while
+/// waiting.
 fn answer(
     f: &mut Finger,
     sample: Received<ReferenceSample>,
@@ -294,8 +313,26 @@ fn answer(
         misses: f.tally.misses,
     };
     publish(&mut f.ports, &a, &out)?;
-    plan(f, sample, &x, &out.tau);
+    if !f.controller.computes_ahead() {
+        return Ok(Some((k, scheduled_ns)));
+    }
+    // Planned when the period closes; one still pending (answered twice before a close) first.
+    plan_pending(std::slice::from_mut(f));
+    f.pending = Some(Pending {
+        sample,
+        x,
+        tau: out.tau,
+    });
     Ok(Some((k, scheduled_ns)))
+}
+
+/// Plan every finger's pending answer.
+fn plan_pending(fingers: &mut [Finger]) {
+    for f in fingers.iter_mut() {
+        if let Some(p) = f.pending.take() {
+            plan(f, p.sample, &p.x, &p.tau);
+        }
+    }
 }
 
 /// Set up the finger's next period (`predicted`; nothing otherwise), solved when the period is
