@@ -48,15 +48,17 @@ pub struct Counts {
     pub dropped: u64,
 }
 
-/// Rows of a finger kept until its joints are known (a reference before the first state).
+/// Rows of a finger kept until its joints and its first whole period are known.
 const EARLY: usize = 4 * RECORD_BUFFER;
 
 /// One finger's subscriptions.
 struct Tap {
     inlets: Inlets,
     joints: Option<usize>,
-    /// Rows that came before the joints were known.
+    /// Rows that came before the joints and the first whole period were known.
     early: Vec<Record>,
+    /// The lowest period each of the reference, state and command streams delivered.
+    first_k: [Option<u64>; 3],
     decimators: [Decimator; 4],
     mask: u8,
     quiet_since: Option<Instant>,
@@ -118,6 +120,7 @@ impl Taps {
                 inlets,
                 joints: None,
                 early: Vec::new(),
+                first_k: [None; 3],
                 decimators: [Decimator::new(self.rate_hz); 4],
                 mask: 0,
                 quiet_since: None,
@@ -193,10 +196,24 @@ fn time_of(row: &Record) -> f64 {
     }
 }
 
+/// The period a row belongs to (none for a servo frame, which follows its state).
+fn period_of(row: &Record) -> Option<u64> {
+    match row {
+        Record::Ref(r) => Some(r.k),
+        Record::State(r) => Some(r.s.k),
+        Record::Cmd(r) => Some(r.c.k),
+        Record::Servo(_) => None,
+    }
+}
+
 impl Tap {
-    /// Decimate a row and hand it on (counted as dropped when the ring is full). Rows that
-    /// come before the finger's joints are known (from its first state or command) wait for
-    /// them, up to [`EARLY`] of them.
+    /// Decimate a row and hand it on (counted as dropped when the ring is full). The streams
+    /// are subscribed one after the other, milliseconds apart, so a set already running has
+    /// periods whose first streams came and whose last did not: rows wait (up to [`EARLY`] of
+    /// them) until every one of the three streams has delivered, and only periods from the
+    /// latest of their first periods on are kept, whole (a new run on the same services starts
+    /// lower, and its periods are kept once each stream has delivered one). The joints come
+    /// from the first state or command.
     fn offer(
         &mut self,
         slot: usize,
@@ -209,16 +226,26 @@ impl Tap {
             Record::Cmd(m) => self.joints = Some(m.c.joints as usize),
             _ => {}
         }
-        let Some(joints) = self.joints else {
+        // The lowest period each stream delivered: its first, or a new run's on the same services.
+        if let (Some(k), i) = (period_of(&row), stream_index(row.stream())) {
+            self.first_k[i] = Some(self.first_k[i].map_or(k, |f| f.min(k)));
+        }
+        let whole_from = self.first_k.iter().try_fold(0, |a, k| k.map(|k| a.max(k)));
+        let (Some(joints), Some(from)) = (self.joints, whole_from) else {
             if self.early.len() < EARLY {
                 self.early.push(row);
             }
             return;
         };
+        let whole = |r: &Record| period_of(r).is_none_or(|k| k >= from);
         for early in std::mem::take(&mut self.early) {
-            self.keep(slot, joints, early, c, out);
+            if whole(&early) {
+                self.keep(slot, joints, early, c, out);
+            }
         }
-        self.keep(slot, joints, row, c, out);
+        if whole(&row) {
+            self.keep(slot, joints, row, c, out);
+        }
     }
 
     fn keep(

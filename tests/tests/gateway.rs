@@ -16,7 +16,9 @@ fn a_remote_recording_holds_the_local_samples_decimated() {
     let dir = scratch("gw-record");
     let port = free_port();
     let prefix = format!("gwr-{}", std::process::id());
-    let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
+    // 30 s: in lockstep about a second of wall time, long against the gateway's attaching (it
+    // lists the set's services every 50 ms and subscribes to each in turn).
+    let cfg = config_copy(&dir, "thumb-sine-preview", 30.0);
     let listen = listen_on(port);
     let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--listen", &listen]);
     let remote_dir = dir.join("remote");
@@ -65,14 +67,15 @@ fn a_remote_recording_holds_the_local_samples_decimated() {
     let summary = hand_tests::summary(&remote_dir);
     assert_eq!(summary["remote"]["decimation_hz"], 100, "{summary}");
     assert_eq!(summary["remote"]["undecodable"], 0);
-    // A gateway that attaches while the set runs subscribes to the streams a few
-    // milliseconds apart, so the first kept periods may lack a stream (docs/gateway.md).
+    // A gateway that attaches while the set runs subscribes to the streams milliseconds
+    // apart (in lockstep, a hundred periods and more) and keeps periods from the first one
+    // every stream delivered on: every kept period is whole (docs/gateway.md).
     let (missing, periods) = (
         summary["missing_periods"].as_u64().unwrap(),
         summary["periods"].as_u64().unwrap(),
     );
     assert!(
-        missing * 20 <= periods,
+        missing == 0,
         "{missing} of {periods} periods missing: {summary}"
     );
     assert!(gw_log.contains("0 dropped"), "{gw_log}");
