@@ -330,18 +330,16 @@ fn answer(
 fn plan_pending(fingers: &mut [Finger]) {
     for f in fingers.iter_mut() {
         if let Some(p) = f.pending.take() {
-            plan(f, p.sample, &p.x, &p.tau);
+            plan(f, p);
         }
     }
 }
 
-/// Set up the finger's next period (`predicted`; nothing otherwise), solved when the period is
-/// answered ([`close`]); the sample is released here.
-fn plan(f: &mut Finger, sample: Received<ReferenceSample>, x: &Known, tau: &[f64]) {
-    if !f.controller.computes_ahead() {
-        return;
-    }
-    if let Some(fault) = f.controller.plan(sample.payload(), &x.q, &x.qd, tau) {
+/// Set up the finger's next period from its pending answer (`predicted` only: nothing else is
+/// kept pending), solved when the period is answered ([`close`]); the sample is released here.
+fn plan(f: &mut Finger, p: Pending) {
+    let Pending { sample, x, tau } = p;
+    if let Some(fault) = f.controller.plan(sample.payload(), &x.q, &x.qd, &tau) {
         // Answered from the gains of the period before; its window is not used.
         if f.ports.references_rejected.add(fault) {
             notice::post(Notice::warn(
