@@ -6,6 +6,7 @@
 
 mod decimate;
 mod loopback;
+mod peers;
 pub mod ros_env;
 mod ros_out;
 mod tap;
@@ -115,12 +116,12 @@ pub fn run(args: &GatewayArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         rate_text(args.rate),
         args.prefix,
         zenoh.listen,
-        match (&ros_settings, ros.as_ref().and_then(|r| r.on_lo)) {
+        match (
+            &ros_settings,
+            ros.as_ref().and_then(|r| r.sockets.as_deref())
+        ) {
             (Some(s), None) => format!(" and ROS 2 ({})", s.describe()),
-            (Some(s), Some(n)) => format!(
-                " and ROS 2 ({}; its {n} UDP sockets receive over `lo` only)",
-                s.describe()
-            ),
+            (Some(s), Some(n)) => format!(" and ROS 2 ({}; {n})", s.describe()),
             (None, _) => String::new(),
         }
     );
@@ -152,7 +153,7 @@ fn drain(
     taps: &mut Taps,
     tx: &mut rtrb::Producer<Item>,
     stop: &AtomicBool,
-    publisher: &std::thread::JoinHandle<anyhow::Result<(u64, u64)>>,
+    publisher: &std::thread::JoinHandle<anyhow::Result<(u64, (u64, u64))>>,
 ) -> anyhow::Result<()> {
     let mut last_counts = Instant::now();
     loop {
@@ -186,21 +187,21 @@ fn rate_text(rate: u32) -> String {
     }
 }
 
-fn summary(c: &Counts, zenoh: u64, ros: u64) {
+fn summary(c: &Counts, zenoh: u64, (ros, ros_failed): (u64, u64)) {
     println!(
-        "gateway: done: {} samples received ({} lost to a full buffer), {} kept by decimation ({} dropped: the network side stayed behind), {} Zenoh messages, {} ROS 2 messages",
-        c.received, c.lost, c.kept, c.dropped, zenoh, ros
+        "gateway: done: {} samples received ({} lost to a full buffer), {} kept by decimation ({} dropped: the network side stayed behind), {} Zenoh messages, {} ROS 2 messages ({} publishes failed: a reliable reader stayed behind)",
+        c.received, c.lost, c.kept, c.dropped, zenoh, ros, ros_failed
     );
 }
 
 /// The publishing thread: take items until told to stop and the ring is empty. Returns the
-/// messages put on Zenoh and on ROS 2.
+/// messages put on Zenoh, and on ROS 2 with the publishes that failed.
 fn publish(
     mut rx: rtrb::Consumer<Item>,
     mut zenoh: zenoh_out::ZenohOut,
     mut ros: Option<ros_out::RosOut>,
     stop: &AtomicBool,
-) -> anyhow::Result<(u64, u64)> {
+) -> anyhow::Result<(u64, (u64, u64))> {
     let mut dropped = 0;
     let anchor = wall_anchor_ns();
     loop {
@@ -234,6 +235,7 @@ fn publish(
                         "zenoh_messages": zenoh.published,
                         "zenoh_failed": zenoh.failed,
                         "ros2_messages": ros.as_ref().map_or(0, |r| r.published),
+                        "ros2_failed": ros.as_ref().map_or(0, |r| r.failed),
                         "wall_clock_minus_monotonic_ns": anchor,
                     });
                     zenoh.status(&status)?;
@@ -250,5 +252,8 @@ fn publish(
             std::thread::sleep(Duration::from_millis(1));
         }
     }
-    Ok((zenoh.published, ros.as_ref().map_or(0, |r| r.published)))
+    Ok((
+        zenoh.published,
+        ros.as_ref().map_or((0, 0), |r| (r.published, r.failed)),
+    ))
 }

@@ -9,6 +9,12 @@
 //! participant was built (its constructor opens them all before it returns), of the Internet
 //! families and datagram type. Setting the option needs Linux 5.7 or later (before: the
 //! CAP_NET_RAW capability); where it fails the gateway says so and runs unconfined.
+//!
+//! LOCALHOST with static peers ([`crate::ros_env::Confine::HostMulticast`]): the participant is
+//! on the interfaces (a peer answers to their addresses), its multicast is sent with a time to
+//! live of 0 (the kernel delivers it to this host's members and puts nothing on the wire) and
+//! its multicast receivers (the domain's two multicast ports) are bound to `lo`, so it hears no
+//! other host's multicast; its unicast receivers stay open for the peers.
 
 use std::collections::HashSet;
 use std::ffi::OsString;
@@ -44,11 +50,13 @@ pub fn snapshot() -> HashSet<u64> {
     sockets().into_iter().map(|(_, inode)| inode).collect()
 }
 
-/// What [`confine_new`] did.
+/// What [`confine_new`] or [`keep_multicast_on_host`] did.
 #[derive(Debug, Default)]
 pub struct Confined {
     /// UDP sockets bound to `lo`.
     pub bound: usize,
+    /// UDP sockets whose multicast time to live was set to 0.
+    pub on_host: usize,
     /// Those the kernel refused, with its reason.
     pub refused: Vec<(RawFd, nix::Error)>,
 }
@@ -64,10 +72,8 @@ fn is_udp(fd: &BorrowedFd) -> bool {
     datagram && inet
 }
 
-/// Bind to `lo` every UDP socket of this process that is not in `before`.
-pub fn confine_new(before: &HashSet<u64>) -> Confined {
-    let mut out = Confined::default();
-    let lo = OsString::from("lo");
+/// Call `f` on every UDP socket of this process that is not in `before`, with its local port.
+fn each_new_udp(before: &HashSet<u64>, mut f: impl FnMut(BorrowedFd, u16)) {
     for (raw, inode) in sockets() {
         if before.contains(&inode) {
             continue;
@@ -81,11 +87,50 @@ pub fn confine_new(before: &HashSet<u64>) -> Confined {
         if !same || !is_udp(&fd) {
             continue;
         }
+        let port = getsockname::<SockaddrStorage>(raw)
+            .ok()
+            .and_then(|a| a.as_sockaddr_in().map(|a| a.port()))
+            .unwrap_or(0);
+        f(fd, port)
+    }
+}
+
+/// Bind to `lo` every UDP socket of this process that is not in `before`.
+pub fn confine_new(before: &HashSet<u64>) -> Confined {
+    let mut out = Confined::default();
+    let lo = OsString::from("lo");
+    each_new_udp(before, |fd, _| {
         match setsockopt(&fd, sockopt::BindToDevice, &lo) {
             Ok(()) => out.bound += 1,
-            Err(e) => out.refused.push((raw, e)),
+            Err(e) => out.refused.push((fd.as_raw_fd(), e)),
         }
-    }
+    });
+    out
+}
+
+/// Keep the multicast of every new UDP socket on this host (time to live 0), and bind to `lo`
+/// those that receive on one of `multicast_ports` (the domain's multicast receivers).
+pub fn keep_multicast_on_host(before: &HashSet<u64>, multicast_ports: [u16; 2]) -> Confined {
+    let mut out = Confined::default();
+    let lo = OsString::from("lo");
+    each_new_udp(before, |fd, port| {
+        let v4 = getsockname::<SockaddrStorage>(fd.as_raw_fd())
+            .ok()
+            .and_then(|a| a.family())
+            == Some(AddressFamily::Inet);
+        if v4 {
+            match setsockopt(&fd, sockopt::IpMulticastTtl, &0) {
+                Ok(()) => out.on_host += 1,
+                Err(e) => out.refused.push((fd.as_raw_fd(), e)),
+            }
+        }
+        if multicast_ports.contains(&port) {
+            match setsockopt(&fd, sockopt::BindToDevice, &lo) {
+                Ok(()) => out.bound += 1,
+                Err(e) => out.refused.push((fd.as_raw_fd(), e)),
+            }
+        }
+    });
     out
 }
 
@@ -95,6 +140,9 @@ mod tests {
     use std::net::UdpSocket;
     use std::os::fd::AsFd;
 
+    /// The tests act on every socket the process opened since their snapshot: one at a time.
+    static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
     fn bound_to_lo(fd: &BorrowedFd) -> bool {
         getsockopt(fd, sockopt::BindToDevice).is_ok_and(|d| d == "lo")
     }
@@ -103,6 +151,7 @@ mod tests {
     /// datagram over loopback still arrives.
     #[test]
     fn binds_the_new_udp_sockets_only() {
+        let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
         let old = UdpSocket::bind("0.0.0.0:0").unwrap();
         let before = snapshot();
         let new = UdpSocket::bind("0.0.0.0:0").unwrap();
@@ -129,5 +178,32 @@ mod tests {
             .unwrap();
         let mut buf = [0u8; 4];
         assert_eq!(new.recv(&mut buf).unwrap(), 1, "loopback still arrives");
+    }
+
+    /// LOCALHOST with static peers: every new UDP socket sends multicast with a time to live
+    /// of 0, and only those on a multicast port are bound to `lo`.
+    #[test]
+    fn keeps_multicast_on_this_host() {
+        let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
+        let old = UdpSocket::bind("0.0.0.0:0").unwrap();
+        let before = snapshot();
+        let sender = UdpSocket::bind("0.0.0.0:0").unwrap();
+        let receiver = UdpSocket::bind("0.0.0.0:0").unwrap();
+        let port = receiver.local_addr().unwrap().port();
+        let done = keep_multicast_on_host(&before, [port, 0]);
+        if let Some((_, e)) = done.refused.first() {
+            assert_eq!(*e, nix::Error::EPERM, "{done:?}");
+            return;
+        }
+        assert_eq!((done.on_host, done.bound), (2, 1), "{done:?}");
+        assert_eq!(sender.multicast_ttl_v4().unwrap(), 0);
+        assert_eq!(receiver.multicast_ttl_v4().unwrap(), 0);
+        assert_eq!(
+            old.multicast_ttl_v4().unwrap(),
+            1,
+            "a socket of before is left alone"
+        );
+        assert!(bound_to_lo(&receiver.as_fd()));
+        assert!(!bound_to_lo(&sender.as_fd()));
     }
 }

@@ -11,9 +11,16 @@
 //! loopback device (the gateway's `loopback` module). Three of its lines are then expected and
 //! muted at the default level ([`LOCALHOST_MUTED`], `-v` shows them). SUBNET (or
 //! SYSTEM_DEFAULT) is every interface with multicast discovery; OFF (no node would be reached)
-//! and static peers (RustDDS cannot add them) are refused with what to do instead.
+//! is refused with what to do instead.
+//!
+//! Static peers (ROS 2 Jazzy: the addresses discovery also tries, with LOCALHOST or SUBNET)
+//! are announced to by the gateway's `peers` module, since RustDDS has no initial peers. With
+//! LOCALHOST they need the participant on the interfaces (a peer must be able to answer), so
+//! DDS runs there with its multicast kept on this host: sent with a time to live of 0 and its
+//! multicast receivers bound to `lo` ([`Confine::HostMulticast`]); it then reaches the nodes of
+//! this host and the peers, and is reached by them and by nodes that name this host as theirs.
 
-use std::net::Ipv4Addr;
+use std::net::{IpAddr, Ipv4Addr, ToSocketAddrs};
 
 use process_cli::log::Muted;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
@@ -97,14 +104,76 @@ impl Range {
     }
 }
 
+/// A static peer (an entry of `ROS_STATIC_PEERS`): as written, and its IPv4 address.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Peer {
+    pub name: String,
+    pub addr: Ipv4Addr,
+}
+
+/// `ROS_STATIC_PEERS`: semicolon-separated IPv4 addresses or host names (resolved now; an entry
+/// that is neither, or that does not resolve to IPv4, is an error naming it).
+fn static_peers(v: &str) -> Result<Vec<Peer>, String> {
+    let mut out = Vec::new();
+    for name in v.split(';').map(str::trim).filter(|n| !n.is_empty()) {
+        let bad = |why: &str| {
+            format!("ROS_STATIC_PEERS={v}: `{name}` {why}; give IPv4 addresses or host names separated by `;`")
+        };
+        let addr = match name.parse::<IpAddr>() {
+            Ok(IpAddr::V4(a)) => a,
+            Ok(IpAddr::V6(_)) => return Err(bad("is IPv6 (the gateway's DDS stack is IPv4 only)")),
+            Err(_) if !is_host_name(name) => {
+                return Err(bad("is neither an address nor a host name"))
+            }
+            Err(_) => (name, 0)
+                .to_socket_addrs()
+                .map_err(|e| bad(&format!("does not resolve ({e})")))?
+                .find_map(|a| match a.ip() {
+                    IpAddr::V4(a) => Some(a),
+                    IpAddr::V6(_) => None,
+                })
+                .ok_or_else(|| bad("resolves to no IPv4 address"))?,
+        };
+        out.push(Peer {
+            name: name.to_string(),
+            addr,
+        });
+    }
+    Ok(out)
+}
+
+/// A host name's syntax (RFC 1123 labels), checked before any lookup.
+fn is_host_name(n: &str) -> bool {
+    n.len() <= 253
+        && n.split('.').all(|l| {
+            !l.is_empty()
+                && l.len() <= 63
+                && !l.starts_with('-')
+                && !l.ends_with('-')
+                && l.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+        })
+}
+
+/// What is done to the DDS stack's sockets once its participant is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Confine {
+    /// LOCALHOST: every one bound to `lo` (it receives only over loopback).
+    Loopback,
+    /// LOCALHOST with static peers: multicast sent with a time to live of 0 (it stays on this
+    /// host) and the multicast receivers bound to `lo`; unicast open, for the peers' answers.
+    HostMulticast,
+    /// SUBNET: nothing.
+    Nothing,
+}
+
 /// The ROS 2 side's settings, resolved.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RosSettings {
     pub domain: u16,
     pub range: Range,
     pub qos: RosQos,
-    /// `ROS_STATIC_PEERS` as set (refused: see [`RosSettings::supported`]).
-    pub static_peers: Option<String>,
+    /// `ROS_STATIC_PEERS`, resolved (none: unset or empty).
+    pub static_peers: Vec<Peer>,
     /// Whether `ROS_AUTOMATIC_DISCOVERY_RANGE` was set (else LOCALHOST by default).
     pub range_set: bool,
 }
@@ -146,7 +215,10 @@ pub fn resolve(
             ))
         }
     };
-    let static_peers = env("ROS_STATIC_PEERS").filter(|v| !v.trim().is_empty());
+    let static_peers = match env("ROS_STATIC_PEERS") {
+        Some(v) => static_peers(&v)?,
+        None => Vec::new(),
+    };
     Ok(RosSettings {
         domain: domain.0,
         range,
@@ -169,40 +241,62 @@ impl RosSettings {
                 ))
             }
         }
-        if let Some(p) = &self.static_peers {
-            return Err(format!(
-                "ROS_STATIC_PEERS={p}: the gateway's DDS stack (RustDDS) cannot add static peers; unset it: a peer that names this host in its own ROS_STATIC_PEERS finds the gateway run with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (it answers discovery sent to it), the peers of this host find it by default (LOCALHOST) and those of the network by multicast with SUBNET; {zenoh}"
-            ));
-        }
         Ok(())
     }
 
-    /// The DDS participant's builder: the domain, and for LOCALHOST loopback only (the lines
-    /// that then come are muted, [`LOCALHOST_MUTED`]).
+    /// What is done to the DDS sockets once the participant is built.
+    pub fn confine(&self) -> Confine {
+        match (self.range, self.static_peers.is_empty()) {
+            (Range::Localhost, true) => Confine::Loopback,
+            (Range::Localhost, false) => Confine::HostMulticast,
+            (Range::Subnet | Range::Off, _) => Confine::Nothing,
+        }
+    }
+
+    /// The DDS participant's builder: the domain, and for LOCALHOST without static peers
+    /// loopback only (the lines that then come are muted, [`LOCALHOST_MUTED`]).
     pub fn participant(&self) -> DomainParticipantBuilder {
         let builder = DomainParticipantBuilder::new(self.domain);
-        match self.range {
-            Range::Localhost => {
+        match self.confine() {
+            Confine::Loopback => {
                 process_cli::log::mute(LOCALHOST_MUTED);
                 builder.with_only_networks([Ipv4Addr::LOCALHOST])
             }
-            Range::Subnet | Range::Off => builder,
+            Confine::HostMulticast | Confine::Nothing => builder,
         }
     }
 
     /// What the start line says of the ROS 2 side.
     pub fn describe(&self) -> String {
         format!(
-            "ROS 2 domain {}, discovery {}{}, QoS {}",
+            "ROS 2 domain {}, discovery {}{}{}, QoS {}",
             self.domain,
             self.range.name(),
-            match (self.range, self.range_set) {
-                (Range::Localhost, false) => " (the default: loopback only)",
-                (Range::Localhost, true) => " (loopback only)",
-                _ => "",
+            match (self.confine(), self.range_set) {
+                (Confine::Loopback, false) => " (the default: loopback only)",
+                (Confine::Loopback, true) => " (loopback only)",
+                (Confine::HostMulticast, _) => " (multicast kept on this host)",
+                (Confine::Nothing, _) => "",
             },
+            self.peers_text(),
             self.qos.name()
         )
+    }
+
+    /// ", static peers a (10.0.0.2), 10.0.0.3" for the start line (empty without).
+    fn peers_text(&self) -> String {
+        let each: Vec<String> = self
+            .static_peers
+            .iter()
+            .map(|p| match p.name == p.addr.to_string() {
+                true => p.name.clone(),
+                false => format!("{} ({})", p.name, p.addr),
+            })
+            .collect();
+        match each.is_empty() {
+            true => String::new(),
+            false => format!(" and static peers {}", each.join(", ")),
+        }
     }
 }
 
@@ -242,10 +336,8 @@ mod tests {
             ("ROS_STATIC_PEERS", "10.0.0.2"),
         ];
         let s = resolve(None, RosQos::Reliable, env(&off)).unwrap();
-        assert_eq!(
-            (s.range, s.static_peers.as_deref()),
-            (Range::Off, Some("10.0.0.2"))
-        );
+        assert_eq!(s.range, Range::Off);
+        assert_eq!(s.static_peers[0].addr, Ipv4Addr::new(10, 0, 0, 2));
         for (vars, says) in [
             (&[("ROS_DOMAIN_ID", "x")][..], "ROS_DOMAIN_ID=x"),
             (
@@ -256,6 +348,11 @@ mod tests {
                 &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN")][..],
                 "expected LOCALHOST",
             ),
+            (
+                &[("ROS_STATIC_PEERS", "10.0.0.2;a b")][..],
+                "`a b` is neither an address nor a host name",
+            ),
+            (&[("ROS_STATIC_PEERS", "::1")][..], "`::1` is IPv6"),
         ] {
             let e = resolve(None, RosQos::Reliable, env(vars)).unwrap_err();
             assert!(e.contains(says), "{e}");
@@ -276,15 +373,33 @@ mod tests {
             .unwrap()
             .supported()
             .is_ok());
-        let peers = [
+    }
+
+    /// Static peers: addresses and names, resolved; with LOCALHOST they keep multicast on this
+    /// host, with SUBNET nothing changes; both run.
+    #[test]
+    fn static_peers_are_resolved_and_change_how_localhost_confines() {
+        let peers = [("ROS_STATIC_PEERS", " 10.0.0.2;localhost; ")];
+        let s = resolve(None, RosQos::Reliable, env(&peers)).unwrap();
+        let addrs: Vec<Ipv4Addr> = s.static_peers.iter().map(|p| p.addr).collect();
+        assert_eq!(addrs, [Ipv4Addr::new(10, 0, 0, 2), Ipv4Addr::LOCALHOST]);
+        assert_eq!(s.confine(), Confine::HostMulticast);
+        assert!(s.supported().is_ok());
+        assert!(
+            s.describe()
+                .contains("static peers 10.0.0.2, localhost (127.0.0.1)"),
+            "{}",
+            s.describe()
+        );
+        let none = resolve(None, RosQos::Reliable, env(&[("ROS_STATIC_PEERS", " ")])).unwrap();
+        assert_eq!(none.confine(), Confine::Loopback, "empty is unset");
+        let subnet = [
             ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET"),
-            ("ROS_STATIC_PEERS", "h"),
+            ("ROS_STATIC_PEERS", "10.0.0.2"),
         ];
-        let e = resolve(None, RosQos::Reliable, env(&peers))
-            .unwrap()
-            .supported()
-            .unwrap_err();
-        assert!(e.contains("ROS_STATIC_PEERS=h"), "{e}");
+        let s = resolve(None, RosQos::Reliable, env(&subnet)).unwrap();
+        assert_eq!(s.confine(), Confine::Nothing);
+        assert!(s.supported().is_ok());
     }
 
     #[test]

@@ -11,6 +11,8 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Result};
+
+use crate::ros_env::Confine;
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
@@ -101,9 +103,11 @@ struct Finger {
 
 /// What binding the DDS sockets to loopback did (LOCALHOST): a warning when the kernel refused
 /// or there was nothing to bind, and for the start line the sockets bound.
-fn report_confined(c: &crate::loopback::Confined) -> Option<usize> {
+fn report_confined(c: &crate::loopback::Confined) -> Option<String> {
     match c.refused.first() {
-        None if c.bound > 0 => return Some(c.bound),
+        None if c.bound > 0 => {
+            return Some(format!("its {} UDP sockets receive over `lo` only", c.bound))
+        }
         None => tracing::warn!(
             "ROS 2: found no UDP socket of the DDS stack to bind to loopback; it may receive on every interface (it sends only to 127.0.0.1)"
         ),
@@ -114,6 +118,58 @@ fn report_confined(c: &crate::loopback::Confined) -> Option<usize> {
         ),
     }
     None
+}
+
+/// What keeping multicast on this host did (LOCALHOST with static peers): a warning when the
+/// kernel refused, and for the start line what was done.
+fn report_on_host(c: &crate::loopback::Confined) -> Option<String> {
+    match c.refused.first() {
+        None => Some(format!(
+            "multicast on this host only: {} UDP sockets send it with a time to live of 0, the {} receiving it do so over `lo` only",
+            c.on_host, c.bound
+        )),
+        Some((fd, e)) => {
+            tracing::warn!(
+                "ROS 2: the kernel refused to keep the DDS stack's multicast on this host (descriptor {fd}: {e}): its discovery may reach and hear the network"
+            );
+            None
+        }
+    }
+}
+
+/// With static peers: the announcer that sends the participant's announcements to them (a
+/// warning where it cannot start or hears no multicast interface), and what it does for the
+/// start line.
+fn announce(
+    settings: &crate::ros_env::RosSettings,
+    hearing: Option<std::io::Result<crate::peers::Hearing>>,
+    participant: &ros2_client::dds::rustdds::DomainParticipant,
+) -> (Option<crate::peers::Announcer>, Option<String>) {
+    use ros2_client::dds::rustdds::RTPSEntity;
+    let Some(hearing) = hearing else {
+        return (None, None);
+    };
+    let mut prefix = [0u8; 12];
+    prefix.copy_from_slice(&participant.guid().to_bytes()[..12]);
+    let addrs: Vec<_> = settings.static_peers.iter().map(|p| p.addr).collect();
+    match hearing.and_then(|h| crate::peers::Announcer::start(h, prefix, &addrs)) {
+        Ok(a) if a.interfaces == 0 => {
+            tracing::warn!("ROS 2: no multicast interface is up, so the DDS stack announces nothing the gateway could send on to the static peers; they find it only if they name this host as theirs");
+            (Some(a), None)
+        }
+        Ok(a) => (
+            Some(a),
+            Some(format!(
+                "its announcements sent on to {} static peer(s) at participant indices 0 to {}",
+                addrs.len(),
+                crate::peers::PEER_INDICES - 1
+            )),
+        ),
+        Err(e) => {
+            tracing::warn!("ROS 2: cannot hear the DDS stack's announcements to send them on to the static peers ({e}): they find the gateway only if they name this host as theirs");
+            (None, None)
+        }
+    }
 }
 
 /// Fields drop in their order: the publishers before the node, the node before the DDS context
@@ -128,8 +184,10 @@ pub struct RosOut {
     /// See [`crate::wall_anchor_ns`].
     anchor_ns: i64,
     last_diagnostics: Instant,
-    /// The DDS stack's UDP sockets bound to `lo` (LOCALHOST; none: not bound).
-    pub on_lo: Option<usize>,
+    /// What was done to the DDS stack's sockets, for the start line (none: nothing).
+    pub sockets: Option<String>,
+    /// Static peers: sends the participant's announcements to them (dropped with the rest).
+    _announcer: Option<crate::peers::Announcer>,
     /// Messages published, and publishes that failed.
     pub published: u64,
     pub failed: u64,
@@ -142,16 +200,26 @@ impl RosOut {
             ros2_client::COMPILED_ROS_DISTRO
         );
         let domain = settings.domain;
+        // Open before the participant, so that its first announcement is heard.
+        let hearing =
+            (!settings.static_peers.is_empty()).then(|| crate::peers::Hearing::open(domain));
         let before = crate::loopback::snapshot();
         let participant = settings
             .participant()
             .build()
             .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
-        let on_lo = match settings.range {
-            crate::ros_env::Range::Localhost => {
-                report_confined(&crate::loopback::confine_new(&before))
-            }
-            _ => None,
+        let confined = match settings.confine() {
+            Confine::Loopback => report_confined(&crate::loopback::confine_new(&before)),
+            Confine::HostMulticast => report_on_host(&crate::loopback::keep_multicast_on_host(
+                &before,
+                crate::peers::multicast_ports(domain),
+            )),
+            Confine::Nothing => None,
+        };
+        let (announcer, announcing) = announce(settings, hearing, &participant);
+        let sockets = match (confined, announcing) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => a.or(b),
         };
         let context = Context::from_domain_participant(participant)
             .map_err(|e| anyhow!("cannot start DDS (ROS 2 domain {domain}): {e:?}"))?;
@@ -180,7 +248,8 @@ impl RosOut {
             fingers: Vec::new(),
             diagnostics,
             last_diagnostics: Instant::now(),
-            on_lo,
+            sockets,
+            _announcer: announcer,
             published: 0,
             failed: 0,
         })

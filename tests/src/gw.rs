@@ -80,11 +80,15 @@ pub fn gateway_with(args: &[&str], env: &[(&str, &str)]) -> (Running, mpsc::Rece
         });
     }
     let start = Instant::now();
-    // The lines before it started are passed on after it (a test counts or reads them all).
+    // The start line and those before it are passed on after it (a test counts or reads them
+    // all).
     let mut early = Vec::new();
     loop {
         match rx.recv_timeout(Duration::from_secs(1)) {
-            Ok(l) if l.contains("republishing") => break,
+            Ok(l) if l.contains("republishing") => {
+                early.insert(0, l);
+                break;
+            }
             Ok(l) => early.push(l),
             Err(_) => assert!(
                 start.elapsed() < Duration::from_secs(30) && child.try_wait().unwrap().is_none(),
@@ -201,4 +205,89 @@ pub fn has_multicast_interface() -> bool {
             // IFF_UP and IFF_MULTICAST.
             flags & 0x1 != 0 && flags & 0x1000 != 0
         })
+}
+
+/// A second host for a test: a network namespace joined to this one by a virtual Ethernet
+/// pair, `10.213.<n>.1` on this side and `10.213.<n>.2` on the other, a link without
+/// multicast (as where static peers are needed: Wi-Fi, VPNs; and so no participant of this host
+/// uses it for discovery); removed when dropped. Needs root (or
+/// CAP_NET_ADMIN) and iproute2's `ip`.
+pub struct NetNs {
+    pub name: String,
+    link: String,
+    /// The other side's address (the "remote host").
+    pub peer: std::net::Ipv4Addr,
+}
+
+fn ip(args: &[&str]) {
+    let out = Command::new("ip")
+        .args(args)
+        .output()
+        .expect("iproute2's `ip` makes the test's second host: install iproute2");
+    assert!(
+        out.status.success(),
+        "ip {}: {} (the test needs root or CAP_NET_ADMIN)",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+impl NetNs {
+    pub fn new() -> NetNs {
+        let pid = std::process::id();
+        let n = (pid % 250) as u8;
+        let (name, link, other) = (
+            format!("hand-test-{pid}"),
+            format!("hv{pid}a"),
+            format!("hv{pid}b"),
+        );
+        let ns = NetNs {
+            name: name.clone(),
+            link: link.clone(),
+            peer: std::net::Ipv4Addr::new(10, 213, n, 2),
+        };
+        ip(&["netns", "add", &name]);
+        ip(&["link", "add", &link, "type", "veth", "peer", "name", &other]);
+        ip(&["link", "set", &other, "netns", &name]);
+        ip(&["addr", "add", &format!("10.213.{n}.1/24"), "dev", &link]);
+        ip(&["link", "set", &link, "multicast", "off", "up"]);
+        let inside = |a: &[&str]| ip(&[&["-n", name.as_str()], a].concat());
+        inside(&["addr", "add", &format!("10.213.{n}.2/24"), "dev", &other]);
+        inside(&["link", "set", &other, "multicast", "off", "up"]);
+        inside(&["link", "set", "lo", "up"]);
+        ns
+    }
+
+    /// `f`'s result, run on a thread inside the namespace: the sockets it opens, and the
+    /// threads it starts, are the other host's.
+    pub fn run<T: Send + 'static>(&self, f: impl FnOnce() -> T + Send + 'static) -> T {
+        let path = format!("/run/netns/{}", self.name);
+        std::thread::spawn(move || {
+            let file = std::fs::File::open(&path).unwrap();
+            // SAFETY: setns on this thread only, with a namespace descriptor held open.
+            let r =
+                unsafe { libc::setns(std::os::fd::AsRawFd::as_raw_fd(&file), libc::CLONE_NEWNET) };
+            assert_eq!(r, 0, "setns {path}: {}", std::io::Error::last_os_error());
+            f()
+        })
+        .join()
+        .unwrap()
+    }
+}
+
+impl Default for NetNs {
+    fn default() -> Self {
+        NetNs::new()
+    }
+}
+
+impl Drop for NetNs {
+    fn drop(&mut self) {
+        let _ = Command::new("ip")
+            .args(["link", "del", &self.link])
+            .output();
+        let _ = Command::new("ip")
+            .args(["netns", "del", &self.name])
+            .output();
+    }
 }

@@ -144,23 +144,17 @@ fn a_python_zenoh_subscriber_decodes_the_documented_layout() {
     let cfg = config_copy(&dir, "thumb-sine-preview", 2.0);
     let listen = listen_on(port);
     let (gw, gw_lines) = gateway(&["--prefix", &prefix, "--listen", &listen]);
-    let mut py = Command::new(python())
-        .current_dir(root().join("python"))
-        .args([
-            "subscribe_zenoh.py",
-            &format!("tcp/127.0.0.1:{port}"),
-            &prefix,
-            "thumb",
-            "50",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(py.stderr.take().unwrap());
-    let mut first = String::new();
-    err.read_line(&mut first).unwrap();
-    assert!(first.contains("subscribed"), "python: {first}");
+    let (py, _err) = subscribed(
+        Command::new(python())
+            .current_dir(root().join("python"))
+            .args([
+                "subscribe_zenoh.py",
+                &format!("tcp/127.0.0.1:{port}"),
+                &prefix,
+                "thumb",
+                "50",
+            ]),
+    );
     let local = dir.join("local");
     sim(&cfg, &prefix, "lockstep", &local);
     let out = py.wait_with_output().unwrap();
@@ -190,6 +184,40 @@ fn a_python_zenoh_subscriber_decodes_the_documented_layout() {
         }
         assert_eq!(d["rate_hz"], 100);
     }
+}
+
+/// A gateway of `prefix` on a free loopback port for Zenoh and on ROS 2 `domain`, with `env`.
+fn ros2_gateway(
+    prefix: &str,
+    domain: u16,
+    env: &[(&str, &str)],
+) -> (hand_tests::gw::Running, std::sync::mpsc::Receiver<String>) {
+    let listen = listen_on(free_port());
+    let domain = domain.to_string();
+    let args = [
+        "--prefix",
+        prefix,
+        "--listen",
+        &listen,
+        "--ros2",
+        "--ros2-domain",
+        &domain,
+    ];
+    hand_tests::gw::gateway_with(&args, env)
+}
+
+/// A Python subscriber started, once it says it subscribed; its standard error after that line.
+fn subscribed(cmd: &mut Command) -> (std::process::Child, BufReader<std::process::ChildStderr>) {
+    let mut py = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(py.stderr.take().unwrap());
+    let mut first = String::new();
+    err.read_line(&mut first).unwrap();
+    assert!(first.contains("subscribed"), "python: {first}");
+    (py, err)
 }
 
 /// `std_msgs/Header`, `sensor_msgs/JointState` and `diagnostic_msgs` as a ROS 2 subscriber
@@ -255,11 +283,126 @@ fn a_ros2_subscriber_of_this_host_on_the_network_receives_from_a_localhost_gatew
     ros2_subscriber_receives(None, Sub::Network);
 }
 
+/// LOCALHOST with a static peer on another host (a network namespace joined by a virtual
+/// Ethernet pair without multicast) running Eclipse Cyclone DDS with multicast off and no peer
+/// of its own: the gateway's multicast stays on this host, so the peer receives only because
+/// the gateway sent its announcements to it; every message is a recorded state.
+#[test]
+fn a_cyclone_dds_static_peer_on_another_host_receives_from_a_localhost_gateway() {
+    if let Err(why) = has_python("cyclonedds") {
+        println!("skipped: {why} (pip install cyclonedds)");
+        return;
+    }
+    let other = hand_tests::gw::NetNs::new();
+    let dir = scratch("gw-ros2-peer");
+    let prefix = format!("gwpeer{}", std::process::id());
+    let domain = (40 + std::process::id() % 150) as u16 + 7;
+    let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
+    let cyclone = dir.join("cyclone.xml");
+    std::fs::write(
+        &cyclone,
+        format!(
+            "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface address=\"{}\"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery></Domain></CycloneDDS>",
+            other.peer
+        ),
+    )
+    .unwrap();
+    let peer = other.peer.to_string();
+    let (gw, gw_lines) = ros2_gateway(&prefix, domain, &[("ROS_STATIC_PEERS", &peer)]);
+    check_sockets(gw.0.id(), Confined::HostMulticast(domain));
+    let (mut py, err) = subscribed(
+        Command::new("ip")
+            .args(["netns", "exec", &other.name])
+            .arg(python())
+            .arg(root().join("python/subscribe_ros2.py"))
+            .args([&domain.to_string(), &prefix, "thumb", "actual", "401", "20"])
+            .env("CYCLONEDDS_URI", format!("file://{}", cyclone.display())),
+    );
+    // Read as it prints (a full pipe would stop its reading of the topic).
+    let stdout = py.stdout.take().unwrap();
+    let printed = std::thread::spawn(move || std::io::read_to_string(stdout).unwrap());
+    let errors = std::thread::spawn(move || std::io::read_to_string(err).unwrap());
+    // Discovery by the announcements sent to the peer (again every second; the writers of the
+    // finger's topics are made as the set starts): a head start, not a bound.
+    std::thread::sleep(Duration::from_secs(2));
+    let local = dir.join("local");
+    hand_tests::gw::sim(&cfg, &prefix, "realtime", &local);
+    let status = py.wait().unwrap();
+    let (printed, errors) = (printed.join().unwrap(), errors.join().unwrap());
+    assert!(status.success(), "python: {status} {errors}");
+    let (gw_ok, gw_log) = stop(gw, &gw_lines);
+    assert!(gw_ok, "the gateway did not exit 130 on SIGINT: {gw_log}");
+    let says = format!("and static peers {peer}, QoS");
+    assert!(gw_log.contains(&says), "{says:?} not in {gw_log}");
+    assert!(gw_log.contains("sent on to 1 static peer(s)"), "{gw_log}");
+    let states = rows_by_seq(&local.join("state.csv"));
+    let recorded: std::collections::HashMap<&str, &std::collections::HashMap<String, String>> =
+        states.values().map(|r| (r["k"].as_str(), r)).collect();
+    let got: Vec<serde_json::Value> = printed
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // Reliable: from the first period received on, every kept one, one in each window of 10
+    // periods (the first whole period in it: k = 10 j, or later where the set missed one), to
+    // the last (4000); where one is missing, the gateway counted a publish that failed (a
+    // reliable reader stayed behind for more than 10 ms).
+    let ks: Vec<u64> = got.iter().map(|m| m["k"].as_u64().unwrap()).collect();
+    assert!(
+        ks.len() >= 50,
+        "{} messages on the peer ({gw_log})",
+        ks.len()
+    );
+    let windows: Vec<u64> = ks.iter().map(|k| k / 10).collect();
+    assert!(
+        windows.windows(2).all(|w| w[0] < w[1]) && windows.last() == Some(&400),
+        "{ks:?}"
+    );
+    let failed: u64 = gw_log
+        .split_once(" publishes failed")
+        .and_then(|(head, _)| head.rsplit('(').next()?.parse().ok())
+        .expect("the gateway's count of failed publishes");
+    let missing = 401 - windows[0] - windows.len() as u64;
+    assert!(
+        missing <= failed,
+        "{missing} periods missing, {failed} publishes failed: {ks:?}"
+    );
+    for m in &got {
+        let r = recorded[m["k"].to_string().as_str()];
+        let values = [
+            &m["position"][0],
+            &m["position"][1],
+            &m["velocity"][0],
+            &m["velocity"][1],
+        ];
+        for (col, v) in ["q1", "q2", "qd1", "qd2"].iter().zip(values) {
+            assert_eq!(
+                v.as_f64(),
+                r[*col].parse::<f64>().ok(),
+                "k {}: {col}",
+                m["k"]
+            );
+        }
+    }
+}
+
+/// How the gateway's DDS sockets are to be found.
+#[derive(Clone, Copy, PartialEq)]
+enum Confined {
+    /// LOCALHOST: all bound to `lo`.
+    Loopback,
+    /// LOCALHOST with static peers: the domain's multicast receivers bound to `lo`, no other.
+    HostMulticast(u16),
+    /// SUBNET: none bound to `lo`.
+    Nothing,
+}
+
 /// The gateway's sockets, as `ss` shows them. On LOCALHOST every one is bound to the device
 /// `lo` (`0.0.0.0%lo:<port>`: it receives only what arrives over loopback) and none to an
-/// interface's address; on SUBNET none is bound to `lo`, and the multicast sender is on each
-/// interface's address (where the host has a multicast interface).
-fn check_sockets(pid: u32, localhost: bool) {
+/// interface's address; with static peers only its multicast receivers are; on SUBNET none is
+/// bound to `lo`, and the multicast sender is on each interface's address (where the host has
+/// a multicast interface).
+fn check_sockets(pid: u32, confined: Confined) {
+    let localhost = confined == Confined::Loopback;
     let bound = hand_tests::gw::udp_bound(pid);
     let on_interface: Vec<_> = bound
         .iter()
@@ -272,6 +415,17 @@ fn check_sockets(pid: u32, localhost: bool) {
     if localhost {
         assert!(on_interface.is_empty(), "{bound:?}");
         assert_eq!(on_lo, shown.len(), "every socket bound to lo: {shown:?}");
+    } else if let Confined::HostMulticast(domain) = confined {
+        let multicast = [7400 + 250 * domain, 7401 + 250 * domain].map(|p| format!("%lo:{p}"));
+        let receivers = shown
+            .iter()
+            .filter(|a| multicast.iter().any(|m| a.ends_with(m.as_str())));
+        assert_eq!(
+            receivers.count(),
+            2,
+            "the multicast receivers on lo: {shown:?}"
+        );
+        assert_eq!(on_lo, 2, "only they: {shown:?}");
     } else {
         assert_eq!(on_lo, 0, "{shown:?}");
         if hand_tests::gw::has_multicast_interface() {
@@ -301,24 +455,16 @@ fn ros2_subscriber_receives(range: Option<&str>, sub: Sub) {
         + u16::from(range.is_some())
         + 2 * u16::from(sub == Sub::Network);
     let cfg = config_copy(&dir, "thumb-sine-preview", 4.0);
-    let listen = listen_on(free_port());
     let env: Vec<(&str, &str)> = range
         .map(|r| ("ROS_AUTOMATIC_DISCOVERY_RANGE", r))
         .into_iter()
         .collect();
-    let (gw, gw_lines) = hand_tests::gw::gateway_with(
-        &[
-            "--prefix",
-            &prefix,
-            "--listen",
-            &listen,
-            "--ros2",
-            "--ros2-domain",
-            &domain.to_string(),
-        ],
-        &env,
-    );
-    check_sockets(gw.0.id(), range.is_none());
+    let (gw, gw_lines) = ros2_gateway(&prefix, domain, &env);
+    let confined = match range {
+        None => Confined::Loopback,
+        Some(_) => Confined::Nothing,
+    };
+    check_sockets(gw.0.id(), confined);
     let participant = match sub {
         Sub::Loopback => DomainParticipantBuilder::new(domain)
             .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
@@ -473,7 +619,8 @@ fn ros2_subscriber_receives(range: Option<&str>, sub: Sub) {
 }
 
 /// What the gateway's DDS stack cannot do is refused before anything opens (exit 2), saying
-/// what to set: discovery OFF, static peers, a bad domain or QoS. (Unset, LOCALHOST, runs: above.)
+/// what to set: discovery OFF, a static peer that is no address or host name, IPv6, a bad
+/// domain or QoS. (Unset, LOCALHOST, SUBNET and static peers run: above.)
 #[test]
 fn ros2_refuses_what_its_dds_stack_cannot_do() {
     let run = |env: &[(&str, &str)], extra: &[&str]| {
@@ -494,11 +641,18 @@ fn ros2_refuses_what_its_dds_stack_cannot_do() {
         code == Some(2) && err.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=OFF"),
         "{err}"
     );
-    let (code, err) = run(&[("ROS_STATIC_PEERS", "10.1.2.3")], &[]);
-    assert!(
-        code == Some(2) && err.contains("ROS_STATIC_PEERS=10.1.2.3"),
-        "{err}"
-    );
+    for (peers, says) in [
+        ("10.1.2.3;not a host", "`not a host` is neither"),
+        ("fe80::1", "IPv6"),
+    ] {
+        let (code, err) = run(&[("ROS_STATIC_PEERS", peers)], &[]);
+        assert!(
+            code == Some(2)
+                && err.contains(&format!("ROS_STATIC_PEERS={peers}"))
+                && err.contains(says),
+            "{err}"
+        );
+    }
     let (code, err) = run(&[("ROS_DOMAIN_ID", "999")], &[]);
     assert!(code == Some(2) && err.contains("ROS_DOMAIN_ID"), "{err}");
     let (code, err) = run(&[], &["--ros2-qos", "fast"]);
