@@ -37,8 +37,9 @@ pub struct GatewayArgs {
     /// Also publish ROS 2 topics (JointState per finger, diagnostics) through DDS.
     #[arg(long)]
     pub ros2: bool,
-    /// ROS 2 domain id, 0 to 232 (default: `ROS_DOMAIN_ID`, else 0). DDS stays on loopback
-    /// unless `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` asks for the network (docs/gateway.md).
+    /// ROS 2 domain id, 0 to 232 (default: `ROS_DOMAIN_ID`, else 0). DDS stays on this host
+    /// unless `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` asks for the network or `ROS_STATIC_PEERS`
+    /// names peers (docs/gateway.md).
     #[arg(long)]
     pub ros2_domain: Option<u16>,
     /// reliable (ROS 2's default profile: every reader matches, what a reliable one missed is

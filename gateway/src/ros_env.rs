@@ -283,7 +283,7 @@ impl RosSettings {
         )
     }
 
-    /// ", static peers a (10.0.0.2), 10.0.0.3" for the start line (empty without).
+    /// " and static peers a (10.0.0.2), 10.0.0.3" for the start line (empty without).
     fn peers_text(&self) -> String {
         let each: Vec<String> = self
             .static_peers

@@ -257,22 +257,6 @@ impl NetNs {
         inside(&["link", "set", "lo", "up"]);
         ns
     }
-
-    /// `f`'s result, run on a thread inside the namespace: the sockets it opens, and the
-    /// threads it starts, are the other host's.
-    pub fn run<T: Send + 'static>(&self, f: impl FnOnce() -> T + Send + 'static) -> T {
-        let path = format!("/run/netns/{}", self.name);
-        std::thread::spawn(move || {
-            let file = std::fs::File::open(&path).unwrap();
-            // SAFETY: setns on this thread only, with a namespace descriptor held open.
-            let r =
-                unsafe { libc::setns(std::os::fd::AsRawFd::as_raw_fd(&file), libc::CLONE_NEWNET) };
-            assert_eq!(r, 0, "setns {path}: {}", std::io::Error::last_os_error());
-            f()
-        })
-        .join()
-        .unwrap()
-    }
 }
 
 impl Default for NetNs {
