@@ -72,8 +72,9 @@ fn is_udp(fd: &BorrowedFd) -> bool {
     datagram && inet
 }
 
-/// Call `f` on every UDP socket of this process that is not in `before`, with its local port.
-fn each_new_udp(before: &HashSet<u64>, mut f: impl FnMut(BorrowedFd, u16)) {
+/// Call `f` on every UDP socket of this process that is not in `before`, with its local port
+/// where it is an IPv4 one.
+fn each_new_udp(before: &HashSet<u64>, mut f: impl FnMut(BorrowedFd, Option<u16>)) {
     for (raw, inode) in sockets() {
         if before.contains(&inode) {
             continue;
@@ -87,11 +88,10 @@ fn each_new_udp(before: &HashSet<u64>, mut f: impl FnMut(BorrowedFd, u16)) {
         if !same || !is_udp(&fd) {
             continue;
         }
-        let port = getsockname::<SockaddrStorage>(raw)
+        let v4_port = getsockname::<SockaddrStorage>(raw)
             .ok()
-            .and_then(|a| a.as_sockaddr_in().map(|a| a.port()))
-            .unwrap_or(0);
-        f(fd, port)
+            .and_then(|a| a.as_sockaddr_in().map(|a| a.port()));
+        f(fd, v4_port)
     }
 }
 
@@ -113,16 +113,13 @@ pub fn confine_new(before: &HashSet<u64>) -> Confined {
 pub fn keep_multicast_on_host(before: &HashSet<u64>, multicast_ports: [u16; 2]) -> Confined {
     let mut out = Confined::default();
     let lo = OsString::from("lo");
-    each_new_udp(before, |fd, port| {
-        let v4 = getsockname::<SockaddrStorage>(fd.as_raw_fd())
-            .ok()
-            .and_then(|a| a.family())
-            == Some(AddressFamily::Inet);
-        if v4 {
-            match setsockopt(&fd, sockopt::IpMulticastTtl, &0) {
-                Ok(()) => out.on_host += 1,
-                Err(e) => out.refused.push((fd.as_raw_fd(), e)),
-            }
+    each_new_udp(before, |fd, v4_port| {
+        let Some(port) = v4_port else {
+            return;
+        };
+        match setsockopt(&fd, sockopt::IpMulticastTtl, &0) {
+            Ok(()) => out.on_host += 1,
+            Err(e) => out.refused.push((fd.as_raw_fd(), e)),
         }
         if multicast_ports.contains(&port) {
             match setsockopt(&fd, sockopt::BindToDevice, &lo) {
@@ -143,6 +140,16 @@ mod tests {
     /// The tests act on every socket the process opened since their snapshot: one at a time.
     static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+    /// Whether the kernel refused for want of the capability (an old kernel): then there is
+    /// nothing to check. Any other refusal fails the test.
+    fn refused_for_want_of_capability(done: &Confined) -> bool {
+        if let Some((_, e)) = done.refused.first() {
+            assert_eq!(*e, nix::Error::EPERM, "{done:?}");
+            return true;
+        }
+        false
+    }
+
     fn bound_to_lo(fd: &BorrowedFd) -> bool {
         getsockopt(fd, sockopt::BindToDevice).is_ok_and(|d| d == "lo")
     }
@@ -158,9 +165,7 @@ mod tests {
         let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let (unix, _) = std::os::unix::net::UnixDatagram::pair().unwrap();
         let done = confine_new(&before);
-        if let Some((_, e)) = done.refused.first() {
-            // An old kernel without the capability: nothing to check here.
-            assert_eq!(*e, nix::Error::EPERM, "{done:?}");
+        if refused_for_want_of_capability(&done) {
             return;
         }
         assert!(done.bound >= 1, "{done:?}");
@@ -191,8 +196,7 @@ mod tests {
         let receiver = UdpSocket::bind("0.0.0.0:0").unwrap();
         let port = receiver.local_addr().unwrap().port();
         let done = keep_multicast_on_host(&before, [port, 0]);
-        if let Some((_, e)) = done.refused.first() {
-            assert_eq!(*e, nix::Error::EPERM, "{done:?}");
+        if refused_for_want_of_capability(&done) {
             return;
         }
         assert_eq!((done.on_host, done.bound), (2, 1), "{done:?}");

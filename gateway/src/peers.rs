@@ -172,20 +172,21 @@ fn open(domain: u16) -> io::Result<(UdpSocket, usize)> {
     bind(fd.as_raw_fd(), &SockaddrIn::new(0, 0, 0, 0, port))?;
     let socket = UdpSocket::from(fd);
     socket.set_read_timeout(Some(Duration::from_millis(200)))?;
-    let mut joined = 0;
-    for ifa in getifaddrs()? {
-        let wanted = InterfaceFlags::IFF_UP | InterfaceFlags::IFF_MULTICAST;
-        if !ifa.flags.contains(wanted) || ifa.flags.contains(InterfaceFlags::IFF_LOOPBACK) {
-            continue;
-        }
-        let Some(addr) = ifa.address.as_ref().and_then(|a| a.as_sockaddr_in()) else {
-            continue;
-        };
-        if socket.join_multicast_v4(&SPDP_GROUP, &addr.ip()).is_ok() {
-            joined += 1;
-        }
-    }
+    let joined = multicast_interfaces()?
+        .iter()
+        .filter(|a| socket.join_multicast_v4(&SPDP_GROUP, a).is_ok())
+        .count();
     Ok((socket, joined))
+}
+
+/// The IPv4 addresses of this host's interfaces that are up and multicast-capable, loopback
+/// aside (where RustDDS multicasts).
+fn multicast_interfaces() -> io::Result<Vec<Ipv4Addr>> {
+    let wanted = InterfaceFlags::IFF_UP | InterfaceFlags::IFF_MULTICAST;
+    Ok(getifaddrs()?
+        .filter(|i| i.flags.contains(wanted) && !i.flags.contains(InterfaceFlags::IFF_LOOPBACK))
+        .filter_map(|i| Some(i.address?.as_sockaddr_in()?.ip()))
+        .collect())
 }
 
 /// How often the latest announcement is sent to the peers again (RustDDS announces every 10
@@ -284,11 +285,7 @@ mod tests {
         let prefix = [7u8; 12];
         let hearing = Hearing::open(domain).unwrap();
         let a = Announcer::start(hearing, prefix, &[Ipv4Addr::LOCALHOST]).unwrap();
-        let Some(iface) = getifaddrs().unwrap().find_map(|i| {
-            let up = InterfaceFlags::IFF_UP | InterfaceFlags::IFF_MULTICAST;
-            let ok = i.flags.contains(up) && !i.flags.contains(InterfaceFlags::IFF_LOOPBACK);
-            i.address?.as_sockaddr_in().filter(|_| ok).map(|s| s.ip())
-        }) else {
+        let Some(&iface) = multicast_interfaces().unwrap().first() else {
             return; // no multicast interface: nothing is heard, nothing to check
         };
         assert!(a.interfaces >= 1);
