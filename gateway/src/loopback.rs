@@ -72,11 +72,11 @@ fn is_udp(fd: &BorrowedFd) -> bool {
     datagram && inet
 }
 
-/// Call `f` on every UDP socket of this process that is not in `before`, with its local port
-/// where it is an IPv4 one.
-fn each_new_udp(before: &HashSet<u64>, mut f: impl FnMut(BorrowedFd, Option<u16>)) {
+/// Call `f` on every UDP socket of this process whose inode `chosen` accepts, with its local
+/// port where it is an IPv4 one.
+fn each_udp(chosen: &dyn Fn(u64) -> bool, mut f: impl FnMut(BorrowedFd, Option<u16>)) {
     for (raw, inode) in sockets() {
-        if before.contains(&inode) {
+        if !chosen(inode) {
             continue;
         }
         // SAFETY: `raw` was listed open in /proc/self/fd a moment ago and the DDS stack that
@@ -97,9 +97,13 @@ fn each_new_udp(before: &HashSet<u64>, mut f: impl FnMut(BorrowedFd, Option<u16>
 
 /// Bind to `lo` every UDP socket of this process that is not in `before`.
 pub fn confine_new(before: &HashSet<u64>) -> Confined {
+    confine(&|inode| !before.contains(&inode))
+}
+
+fn confine(chosen: &dyn Fn(u64) -> bool) -> Confined {
     let mut out = Confined::default();
     let lo = OsString::from("lo");
-    each_new_udp(before, |fd, _| {
+    each_udp(chosen, |fd, _| {
         match setsockopt(&fd, sockopt::BindToDevice, &lo) {
             Ok(()) => out.bound += 1,
             Err(e) => out.refused.push((fd.as_raw_fd(), e)),
@@ -111,9 +115,13 @@ pub fn confine_new(before: &HashSet<u64>) -> Confined {
 /// Keep the multicast of every new UDP socket on this host (time to live 0), and bind to `lo`
 /// those that receive on one of `multicast_ports` (the domain's multicast receivers).
 pub fn keep_multicast_on_host(before: &HashSet<u64>, multicast_ports: [u16; 2]) -> Confined {
+    keep_on_host(&|inode| !before.contains(&inode), multicast_ports)
+}
+
+fn keep_on_host(chosen: &dyn Fn(u64) -> bool, multicast_ports: [u16; 2]) -> Confined {
     let mut out = Confined::default();
     let lo = OsString::from("lo");
-    each_new_udp(before, |fd, v4_port| {
+    each_udp(chosen, |fd, v4_port| {
         let Some(port) = v4_port else {
             return;
         };
@@ -137,8 +145,22 @@ mod tests {
     use std::net::UdpSocket;
     use std::os::fd::AsFd;
 
-    /// The tests act on every socket the process opened since their snapshot: one at a time.
-    static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    /// The inodes of the test's own sockets: the tests act only on those, as the other tests of
+    /// this binary open sockets of their own at the same time (the peers module's: one bound to
+    /// `lo` would miss what it is to hear; one counted here fails the count).
+    fn mine(fds: &[BorrowedFd]) -> HashSet<u64> {
+        fds.iter()
+            .map(|fd| nix::sys::stat::fstat(fd).unwrap().st_ino)
+            .collect()
+    }
+
+    /// New since `before` and the test's own.
+    fn new_of_mine<'a>(
+        before: &'a HashSet<u64>,
+        mine: &'a HashSet<u64>,
+    ) -> impl Fn(u64) -> bool + 'a {
+        move |inode| !before.contains(&inode) && mine.contains(&inode)
+    }
 
     /// Whether the kernel refused for want of the capability (an old kernel): then there is
     /// nothing to check. Any other refusal fails the test.
@@ -158,17 +180,17 @@ mod tests {
     /// datagram over loopback still arrives.
     #[test]
     fn binds_the_new_udp_sockets_only() {
-        let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
         let old = UdpSocket::bind("0.0.0.0:0").unwrap();
         let before = snapshot();
         let new = UdpSocket::bind("0.0.0.0:0").unwrap();
         let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let (unix, _) = std::os::unix::net::UnixDatagram::pair().unwrap();
-        let done = confine_new(&before);
+        let mine = mine(&[old.as_fd(), new.as_fd(), tcp.as_fd(), unix.as_fd()]);
+        let done = confine(&new_of_mine(&before, &mine));
         if refused_for_want_of_capability(&done) {
             return;
         }
-        assert!(done.bound >= 1, "{done:?}");
+        assert_eq!(done.bound, 1, "{done:?}");
         assert!(bound_to_lo(&new.as_fd()));
         assert!(
             !bound_to_lo(&old.as_fd()),
@@ -189,13 +211,13 @@ mod tests {
     /// of 0, and only those on a multicast port are bound to `lo`.
     #[test]
     fn keeps_multicast_on_this_host() {
-        let _one = ONE.lock().unwrap_or_else(|e| e.into_inner());
         let old = UdpSocket::bind("0.0.0.0:0").unwrap();
         let before = snapshot();
         let sender = UdpSocket::bind("0.0.0.0:0").unwrap();
         let receiver = UdpSocket::bind("0.0.0.0:0").unwrap();
         let port = receiver.local_addr().unwrap().port();
-        let done = keep_multicast_on_host(&before, [port, 0]);
+        let mine = mine(&[old.as_fd(), sender.as_fd(), receiver.as_fd()]);
+        let done = keep_on_host(&new_of_mine(&before, &mine), [port, port]);
         if refused_for_want_of_capability(&done) {
             return;
         }
