@@ -100,9 +100,27 @@ pub struct Hearing {
 }
 
 impl Hearing {
-    /// Hear the domain's discovery multicast on every multicast interface.
+    /// Hear the domain's discovery multicast on every multicast interface: a socket on the
+    /// domain's discovery multicast port (shared with the DDS stack's own, as every participant
+    /// of a host shares it), a member of the group on every IPv4 interface that is up and
+    /// multicast-capable.
     pub fn open(domain: u16) -> io::Result<Hearing> {
-        let (socket, interfaces) = open(domain)?;
+        let fd = socket(
+            AddressFamily::Inet,
+            SockType::Datagram,
+            SockFlag::SOCK_CLOEXEC,
+            None,
+        )?;
+        setsockopt(&fd, sockopt::ReuseAddr, &true)?;
+        setsockopt(&fd, sockopt::ReusePort, &true)?;
+        let port = multicast_ports(domain)[0];
+        bind(fd.as_raw_fd(), &SockaddrIn::new(0, 0, 0, 0, port))?;
+        let socket = UdpSocket::from(fd);
+        socket.set_read_timeout(Some(Duration::from_millis(200)))?;
+        let interfaces = multicast_interfaces()?
+            .iter()
+            .filter(|a| socket.join_multicast_v4(&SPDP_GROUP, a).is_ok())
+            .count();
         Ok(Hearing {
             socket,
             domain,
@@ -154,29 +172,6 @@ impl Drop for Announcer {
             self.sent.load(Ordering::Relaxed)
         );
     }
-}
-
-/// A socket on the domain's discovery multicast port (shared with the DDS stack's own, as
-/// every participant of a host shares it), a member of the group on every IPv4 interface that
-/// is up and multicast-capable; and how many interfaces those are.
-fn open(domain: u16) -> io::Result<(UdpSocket, usize)> {
-    let fd = socket(
-        AddressFamily::Inet,
-        SockType::Datagram,
-        SockFlag::SOCK_CLOEXEC,
-        None,
-    )?;
-    setsockopt(&fd, sockopt::ReuseAddr, &true)?;
-    setsockopt(&fd, sockopt::ReusePort, &true)?;
-    let port = multicast_ports(domain)[0];
-    bind(fd.as_raw_fd(), &SockaddrIn::new(0, 0, 0, 0, port))?;
-    let socket = UdpSocket::from(fd);
-    socket.set_read_timeout(Some(Duration::from_millis(200)))?;
-    let joined = multicast_interfaces()?
-        .iter()
-        .filter(|a| socket.join_multicast_v4(&SPDP_GROUP, a).is_ok())
-        .count();
-    Ok((socket, joined))
 }
 
 /// The IPv4 addresses of this host's interfaces that are up and multicast-capable, loopback

@@ -288,14 +288,18 @@ impl RosSettings {
         let each: Vec<String> = self
             .static_peers
             .iter()
-            .map(|p| match p.name == p.addr.to_string() {
-                true => p.name.clone(),
-                false => format!("{} ({})", p.name, p.addr),
+            .map(|p| {
+                if p.name == p.addr.to_string() {
+                    p.name.clone()
+                } else {
+                    format!("{} ({})", p.name, p.addr)
+                }
             })
             .collect();
-        match each.is_empty() {
-            true => String::new(),
-            false => format!(" and static peers {}", each.join(", ")),
+        if each.is_empty() {
+            String::new()
+        } else {
+            format!(" and static peers {}", each.join(", "))
         }
     }
 }

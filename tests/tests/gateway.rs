@@ -391,7 +391,6 @@ enum Confined {
 /// bound to `lo`, and the multicast sender is on each interface's address (where the host has
 /// a multicast interface).
 fn check_sockets(pid: u32, confined: Confined) {
-    let localhost = confined == Confined::Loopback;
     let bound = hand_tests::gw::udp_bound(pid);
     let on_interface: Vec<_> = bound
         .iter()
@@ -401,24 +400,28 @@ fn check_sockets(pid: u32, confined: Confined) {
     let shown = hand_tests::gw::udp_with_devices(pid);
     assert_eq!(shown.len(), bound.len(), "{shown:?} against {bound:?}");
     let on_lo = shown.iter().filter(|a| a.contains("%lo:")).count();
-    if localhost {
-        assert!(on_interface.is_empty(), "{bound:?}");
-        assert_eq!(on_lo, shown.len(), "every socket bound to lo: {shown:?}");
-    } else if let Confined::HostMulticast(domain) = confined {
-        let multicast = [7400 + 250 * domain, 7401 + 250 * domain].map(|p| format!("%lo:{p}"));
-        let receivers = shown
-            .iter()
-            .filter(|a| multicast.iter().any(|m| a.ends_with(m.as_str())));
-        assert_eq!(
-            receivers.count(),
-            2,
-            "the multicast receivers on lo: {shown:?}"
-        );
-        assert_eq!(on_lo, 2, "only they: {shown:?}");
-    } else {
-        assert_eq!(on_lo, 0, "{shown:?}");
-        if hand_tests::gw::has_multicast_interface() {
-            assert!(!on_interface.is_empty(), "{bound:?}")
+    match confined {
+        Confined::Loopback => {
+            assert!(on_interface.is_empty(), "{bound:?}");
+            assert_eq!(on_lo, shown.len(), "every socket bound to lo: {shown:?}");
+        }
+        Confined::HostMulticast(domain) => {
+            let multicast = [7400 + 250 * domain, 7401 + 250 * domain].map(|p| format!("%lo:{p}"));
+            let receivers = shown
+                .iter()
+                .filter(|a| multicast.iter().any(|m| a.ends_with(m.as_str())));
+            assert_eq!(
+                receivers.count(),
+                2,
+                "the multicast receivers on lo: {shown:?}"
+            );
+            assert_eq!(on_lo, 2, "only they: {shown:?}");
+        }
+        Confined::Nothing => {
+            assert_eq!(on_lo, 0, "{shown:?}");
+            if hand_tests::gw::has_multicast_interface() {
+                assert!(!on_interface.is_empty(), "{bound:?}")
+            }
         }
     }
 }
