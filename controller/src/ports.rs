@@ -176,7 +176,7 @@ pub(crate) fn open_ports(
     // already): the plant publishes its initial state, and reference-gen starts its periods,
     // only once they see it, so the first reference finds this process in its loop (a buffer
     // of one would otherwise let the second reference overwrite the first before it is read).
-    let ports = Ports {
+    let mut ports = Ports {
         references,
         states,
         commands: Outlet::open(node, bus, Stream::Command)?,

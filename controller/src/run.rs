@@ -245,7 +245,8 @@ fn answered(fingers: &[Finger], period: &Period, period_ns: u64) -> bool {
 /// (realtime), and every finger's next period is planned and its gains computed (`predicted`;
 /// nothing otherwise) half a period on in realtime, when the stages after this one (the plant
 /// or bridge answering the commands) are done with the machine. On a box with fewer cores than
-/// processes, planning or solving right after the commands would delay them.
+/// processes, planning or solving right after the commands would delay them. The next
+/// commands' samples are loaned then too, when the plant is done reading this one's.
 fn close(fingers: &mut [Finger], period: &mut Period, waker: &mut Waker, period_ns: u64) {
     period.open = false;
     if period.scheduled_ns != 0 {
@@ -260,6 +261,7 @@ fn close(fingers: &mut [Finger], period: &mut Period, waker: &mut Waker, period_
     plan_pending(fingers);
     for f in fingers.iter_mut() {
         f.controller.solve_ahead();
+        f.ports.commands.loan_ahead();
     }
 }
 

@@ -60,7 +60,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         bus.prefix,
         names.join(",")
     );
-    for f in &ports {
+    for f in &mut ports {
         wait_for_peers_of(f, cfg, stop)?;
         // Connected now, not on the first period (shared memory mapped under mlockall).
         f.states.connect()?;
@@ -164,7 +164,7 @@ impl PlantWatch {
 /// absolute deadlines; the deadline misses, or None when stopped first. Each finger's next
 /// reference (its preview window: microseconds per finger) is computed ahead, half a period
 /// after the deadline in realtime when the stages of the period are done with the machine, so
-/// at the deadline every finger's is only copied out.
+/// at the deadline every finger's is only copied out (into a sample loaned then too).
 fn publish_all(
     cfg: &Config,
     fingers: &mut [FingerPorts],
@@ -208,8 +208,9 @@ fn publish_all(
             if scheduled != 0 {
                 shared::clock::sleep_until(scheduled + period_ns / 2);
             }
-            for (f, r) in fingers.iter().zip(next.iter_mut()) {
+            for (f, r) in fingers.iter_mut().zip(next.iter_mut()) {
                 f.gen.fill(k + 1, 0, 0, r);
+                f.references.loan_ahead();
             }
         }
     }

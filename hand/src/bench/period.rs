@@ -49,7 +49,7 @@ fn open(cfg: &Config) -> Result<(ipc::SvcNode, Ports)> {
         ..Bus::of(cfg)
     };
     let (node, _) = ipc::named_node(&format!("{}/controller", bus.prefix))?;
-    let ports = Ports {
+    let mut ports = Ports {
         ref_out: Outlet::open(&node, &bus, Stream::Reference)?,
         state_out: Outlet::open(&node, &bus, Stream::State)?,
         refs: Inlet::open_for(&node, &bus, Stream::Reference, 1, Wake::Hybrid)?,
@@ -110,6 +110,8 @@ pub fn profile(cfg: &Config, periods: usize) -> Result<Vec<PartTime>> {
         let _rejected = c.ahead(sample.payload(), &x.q, &x.qd, &out.tau);
         drop(sample);
         let _ = p.cmd_in.newest()?;
+        // As the controller's loop does once the period is closed.
+        p.cmd_out.loan_ahead();
     }
     let mut parts: Vec<PartTime> = PARTS
         .iter()

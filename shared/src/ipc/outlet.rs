@@ -1,4 +1,11 @@
 //! The sending end of a stream: loan, fill in place, stamp, send, notify.
+//!
+//! A publish writes into a sample its process may have loaned ahead ([`Outlet::loan_ahead`],
+//! and [`Outlet::connect`] for the first): loaning reclaims the samples the subscribers
+//! released, reading what their cores wrote, about a microsecond in a running set, which a
+//! loan ahead takes off the path from a loop's input to its output. A loop loans ahead where
+//! the stream's consumers are not reading (right after a send it would slow their receive as
+//! much as it spares the next publish: docs/benchmarks.md).
 
 use std::fmt::Debug;
 use std::mem::MaybeUninit;
@@ -19,12 +26,18 @@ use crate::probe::Transport;
 
 /// The sending end of a stream.
 pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
+    /// The sample the next publish writes into, loaned ahead (none before the first connect,
+    /// or when the loan ahead failed: the publish then loans, and reports its failure).
+    ready: Option<Loaned<T>>,
     name: String,
     service: PubSub<T>,
     publisher: Publisher<Svc, T, Stamp>,
     notifier: Notifier<Svc>,
     seq: u64,
 }
+
+/// A sample loaned for writing, its payload uninitialised.
+type Loaned<T> = SampleMutUninit<Svc, MaybeUninit<T>, Stamp>;
 
 impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
     pub fn open(node: &Node<Svc>, bus: &Bus, stream: Stream) -> Result<Self, IpcError> {
@@ -47,6 +60,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             .create()
             .map_err(|e| svc_err(&name, "cannot create the notifier", e))?;
         Ok(Outlet {
+            ready: None,
             name,
             service,
             publisher,
@@ -96,12 +110,25 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
         self.send(sample)
     }
 
-    /// A sample loaned for writing, its payload uninitialised.
-    fn loan(&mut self) -> Result<SampleMutUninit<Svc, MaybeUninit<T>, Stamp>, IpcError> {
+    /// A sample loaned for writing, its payload uninitialised: the one loaned ahead, or a new
+    /// loan.
+    fn loan(&mut self) -> Result<Loaned<T>, IpcError> {
+        if let Some(sample) = self.ready.take() {
+            return Ok(sample);
+        }
         let _t = Transport::enter();
         self.publisher
             .loan_uninit()
             .map_err(|e| svc_err(&self.name, "cannot loan a sample", e))
+    }
+
+    /// Loan the next publish's sample now, if it is not yet. A failure here is not reported:
+    /// the publish loans again and reports its own.
+    pub fn loan_ahead(&mut self) {
+        if self.ready.is_none() {
+            let _t = Transport::enter();
+            self.ready = self.publisher.loan_uninit().ok();
+        }
     }
 
     /// Stamp and send a filled sample, then wake the listeners.
@@ -124,11 +151,13 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
 
     /// Connect to every subscriber there is now (what the first send would do): opening the
     /// connections maps shared memory, milliseconds under `mlockall`, which belongs in the
-    /// set-up, not in the first period.
-    pub fn connect(&self) -> Result<(), IpcError> {
+    /// set-up, not in the first period. The first publish's sample is loaned here too.
+    pub fn connect(&mut self) -> Result<(), IpcError> {
         self.publisher
             .update_connections()
-            .map_err(|e| svc_err(&self.name, "cannot connect to the subscribers", e))
+            .map_err(|e| svc_err(&self.name, "cannot connect to the subscribers", e))?;
+        self.loan_ahead();
+        Ok(())
     }
 
     /// Samples sent so far.

@@ -21,6 +21,8 @@ pub struct PlantSide {
     _references: Probe<ReferenceSample>,
     joints: u32,
     period: f64,
+    /// Realtime mode (the next state's sample is loaned right after a publish).
+    realtime: bool,
     /// What the next state published is.
     pub source: Source,
     limits: Limits,
@@ -74,7 +76,7 @@ impl PlantSide {
         let commands =
             Inlet::<CommandSample>::open_for(node, bus, Stream::Command, buffer, cfg.wake)?;
         let references = Probe::<ReferenceSample>::open(node, bus, Stream::Reference)?;
-        let states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
+        let mut states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
         let command_name = commands.name().to_string();
         wait_for_publishers(
             &[
@@ -102,6 +104,7 @@ impl PlantSide {
             _references: references,
             joints: cfg.joints() as u32,
             period: cfg.period,
+            realtime: cfg.mode == crate::config::Mode::Realtime,
             source,
             limits: Limits::of(&cfg.finger),
             rejected: Rejections::default(),
@@ -210,6 +213,12 @@ impl PlantSide {
         s.command_received_ns = cmd.map_or(0, |c| c.2);
         s.commands_rejected = self.commands_rejected();
         self.last_state = Some(s);
-        self.states.publish(|out| *out = s)
+        let seq = self.states.publish(|out| *out = s)?;
+        if self.realtime {
+            // The controller reads this state at the next period: the next sample's loan is
+            // no one's wait now (in lockstep reference-gen is reading it at once).
+            self.states.loan_ahead();
+        }
+        Ok(seq)
     }
 }
