@@ -16,6 +16,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::sample_mut::SampleMut;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
+use iceoryx2::service::port_factory::event;
 
 use super::{
     open_event, open_pubsub, svc_err, wait_for_the_living, Bus, IpcError, PubSub, Stream, Svc,
@@ -32,6 +33,7 @@ pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
     name: String,
     service: PubSub<T>,
     publisher: Publisher<Svc, T, Stamp>,
+    events: event::PortFactory<Svc>,
     notifier: Notifier<Svc>,
     seq: u64,
 }
@@ -55,7 +57,8 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             .set_backpressure_handler(wait_for_the_living)
             .create()
             .map_err(|e| svc_err(&name, "cannot create the publisher", e))?;
-        let notifier = open_event(node, bus, stream)?
+        let events = open_event(node, bus, stream)?;
+        let notifier = events
             .notifier_builder()
             .create()
             .map_err(|e| svc_err(&name, "cannot create the notifier", e))?;
@@ -64,6 +67,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             name,
             service,
             publisher,
+            events,
             notifier,
             seq: 0,
         })
@@ -143,9 +147,15 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             .send()
             .map_err(|e| svc_err(&self.name, "cannot send", e))?;
         self.seq += 1;
-        self.notifier
-            .notify()
-            .map_err(|e| svc_err(&self.name, "cannot notify", e))?;
+        // Only a consumer waking by `event` listens; the others poll. Asking costs a read of a
+        // count that changes only when a listener comes or goes, notifying none costs about
+        // 0.3 µs in a running set. A listener that comes between the two misses this one
+        // wake-up, and its timed wait looks anyway.
+        if self.events.dynamic_config().number_of_listeners() > 0 {
+            self.notifier
+                .notify()
+                .map_err(|e| svc_err(&self.name, "cannot notify", e))?;
+        }
         Ok(seq)
     }
 
