@@ -54,15 +54,26 @@ pub fn care_residual<const N: usize>(
     q: &SMatrix<f64, N, N>,
     p: &SMatrix<f64, N, N>,
 ) -> f64 {
+    residual_and_pep(a, e, q, p).0
+}
+
+/// [`care_residual`] and the P E P it computed (Newton–Kleinman's next right-hand side needs it).
+fn residual_and_pep<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    e: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+    p: &SMatrix<f64, N, N>,
+) -> (f64, SMatrix<f64, N, N>) {
     let atp = a.transpose() * p;
     let pep = p * e * p;
     let r = atp + atp.transpose() - pep + q;
     let scale = 2.0 * atp.norm() + pep.norm() + q.norm();
-    if scale == 0.0 {
+    let res = if scale == 0.0 {
         r.norm()
     } else {
         r.norm() / scale
-    }
+    };
+    (res, pep)
 }
 
 fn finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
@@ -106,19 +117,19 @@ pub fn newton_with<const N: usize>(
     refine: bool,
 ) -> Result<(SMatrix<f64, N, N>, f64, u32), CareError> {
     let mut p = *p0;
-    let mut res = care_residual(a, e, q, &p);
+    let (mut res, mut pep) = residual_and_pep(a, e, q, &p);
     let mut it = 0;
     while it < max_iter {
         if res <= NEWTON_TARGET {
             break;
         }
         let ak = a - e * p;
-        let c = q + p * e * p;
+        let c = q + pep;
         let next = match solve(&ak.transpose(), &c, refine.then_some(&p)) {
             Ok(x) => symmetrize(&x),
             Err(Singular) => break,
         };
-        let next_res = care_residual(a, e, q, &next);
+        let (next_res, next_pep) = residual_and_pep(a, e, q, &next);
         it += 1;
         if !next_res.is_finite() {
             break;
@@ -129,6 +140,7 @@ pub fn newton_with<const N: usize>(
         }
         p = next;
         res = next_res;
+        pep = next_pep;
     }
     Ok((p, res, it))
 }

@@ -1,10 +1,11 @@
 //! LU factorisation with partial pivoting on stack storage.
 //!
-//! One routine serves every square solve of the crate: fixed-size `SMatrix` systems and the
-//! runtime-sized Kronecker systems of the Lyapunov solver, all stored column-major in caller
-//! buffers, so nothing here allocates.
+//! One elimination serves every square solve of the crate: the runtime-sized Kronecker systems
+//! of the Lyapunov solver and the sign function in caller buffers, and (with every bound fixed
+//! at compile time, the same operations in the same order) the fixed-size `SMatrix` systems.
+//! Everything is column-major on the stack, so nothing here allocates.
 
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 
 /// Largest system the runtime-sized solver accepts (the symmetric Lyapunov system of an 8-state
 /// model has 8·9/2 = 36 unknowns).
@@ -82,21 +83,123 @@ pub fn lu_solve(a: &[f64], n: usize, ld: usize, piv: &[usize], b: &mut [f64]) {
     }
 }
 
+/// [`lu_factor`] for a fixed-size matrix: the same operations in the same order (so the same
+/// factors, bit for bit), with every loop bound known to the compiler.
+#[inline(always)]
+fn factor_fixed<const N: usize>(
+    a: &mut SMatrix<f64, N, N>,
+    piv: &mut [usize; N],
+) -> Result<(), Singular> {
+    for k in 0..N {
+        let mut p = k;
+        let mut best = a[(k, k)].abs();
+        for i in k + 1..N {
+            if a[(i, k)].abs() > best {
+                best = a[(i, k)].abs();
+                p = i;
+            }
+        }
+        if best == 0.0 || !best.is_finite() {
+            return Err(Singular);
+        }
+        piv[k] = p;
+        if p != k {
+            a.swap_rows(k, p);
+        }
+        let inv = 1.0 / a[(k, k)];
+        for i in k + 1..N {
+            a[(i, k)] *= inv;
+        }
+        for j in k + 1..N {
+            let f = a[(k, j)];
+            if f != 0.0 {
+                for i in k + 1..N {
+                    let l = a[(i, k)];
+                    a[(i, j)] -= l * f;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// [`lu_solve`] for all K right-hand sides at once, on their transpose: each elimination step
+/// is one operation on a contiguous row of K values (what [`lu_solve`] does to each column in
+/// turn, so the same result bit for bit) and the K divisions by a pivot are independent.
+#[inline(always)]
+fn substitute_fixed<const N: usize, const K: usize>(
+    lu: &SMatrix<f64, N, N>,
+    piv: &[usize; N],
+    b: &SMatrix<f64, N, K>,
+) -> SMatrix<f64, N, K> {
+    let mut xt = b.transpose();
+    for (k, &p) in piv.iter().enumerate() {
+        if p != k {
+            xt.swap_columns(k, p);
+        }
+    }
+    for j in 0..N {
+        let xj = xt.column(j).into_owned();
+        for i in j + 1..N {
+            let mut xi = xt.column_mut(i);
+            xi -= xj * lu[(i, j)];
+        }
+    }
+    for j in (0..N).rev() {
+        let mut xj = xt.column_mut(j);
+        xj /= lu[(j, j)];
+        let xj = xj.into_owned();
+        for i in 0..j {
+            let mut xi = xt.column_mut(i);
+            xi -= xj * lu[(i, j)];
+        }
+    }
+    xt.transpose()
+}
+
+/// The reciprocals of U's diagonal in factors from [`lu_factor`], for [`lu_solve_recip`].
+pub fn pivot_reciprocals<const M: usize>(lu: &SMatrix<f64, M, M>) -> [f64; M] {
+    std::array::from_fn(|k| 1.0 / lu[(k, k)])
+}
+
+/// [`lu_solve`] for a fixed-size system with U's diagonal given as reciprocals
+/// ([`pivot_reciprocals`]): the back substitution's chain from one unknown to the next is then
+/// a product, not a division (within a rounding of the quotient per unknown).
+pub fn lu_solve_recip<const M: usize>(
+    lu: &SMatrix<f64, M, M>,
+    recip: &[f64; M],
+    piv: &[usize; M],
+    b: &mut SVector<f64, M>,
+) {
+    for (k, &p) in piv.iter().enumerate() {
+        b.swap_rows(k, p);
+    }
+    for j in 0..M {
+        let bj = b[j];
+        if bj != 0.0 {
+            for i in j + 1..M {
+                b[i] -= lu[(i, j)] * bj;
+            }
+        }
+    }
+    for j in (0..M).rev() {
+        b[j] *= recip[j];
+        let bj = b[j];
+        for i in 0..j {
+            b[i] -= lu[(i, j)] * bj;
+        }
+    }
+}
+
 /// X = A⁻¹ B for fixed-size matrices (LU with partial pivoting).
 pub fn solve<const N: usize, const K: usize>(
     a: &SMatrix<f64, N, N>,
     b: &SMatrix<f64, N, K>,
 ) -> Result<SMatrix<f64, N, K>, Singular> {
     let mut lu = *a;
-    let mut x = *b;
     let mut piv = [0usize; N];
-    // Column-major elimination: the inner loops run down contiguous columns.
-    lu_factor(lu.as_mut_slice(), N, N, &mut piv)?;
-    let l = lu.as_slice();
-    for j in 0..K {
-        let col = &mut x.as_mut_slice()[j * N..(j + 1) * N];
-        lu_solve(l, N, N, &piv, col);
-    }
+    factor_fixed(&mut lu, &mut piv)?;
+    let x = substitute_fixed(&lu, &piv, b);
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)
     } else {
@@ -147,6 +250,39 @@ mod tests {
         assert!((x - reference).norm() < 1e-14);
         let inv = inverse(&a).unwrap();
         assert!((inv * a - Matrix3::identity()).norm() < 1e-14);
+    }
+
+    /// The fixed-size solve is the runtime-sized elimination, column by column, bit for bit
+    /// (pivoting on every step: the matrices are not diagonally dominant).
+    #[test]
+    fn fixed_size_solve_is_the_runtime_elimination() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..200 {
+            let a = SMatrix::<f64, 6, 6>::from_fn(|_, _| next());
+            let b = SMatrix::<f64, 6, 4>::from_fn(|_, _| next() * 10.0);
+            let mut lu = a;
+            let mut piv = [0usize; 6];
+            lu_factor(lu.as_mut_slice(), 6, 6, &mut piv).unwrap();
+            let mut expected = b;
+            for j in 0..4 {
+                lu_solve(
+                    lu.as_slice(),
+                    6,
+                    6,
+                    &piv,
+                    expected.column_mut(j).as_mut_slice(),
+                );
+            }
+            assert_eq!(solve(&a, &b).unwrap(), expected);
+            let one = SMatrix::<f64, 6, 1>::from(b.column(0));
+            assert_eq!(solve(&a, &one).unwrap(), expected.column(0));
+        }
     }
 
     #[test]

@@ -348,8 +348,8 @@ where
         // a poor guess only costs the cold solve.
         let guess = extrapolate(&self.warm, self.history);
         let cache = &mut self.lyap_newton;
-        // The stability check balances the closed loop; the horizon reuses it.
-        let mut balanced: Option<Balanced<N>> = None;
+        // The stability check forms and balances the closed loop; the horizon reuses both.
+        let mut balanced: Option<(SMatrix<f64, N, N>, Balanced<N>)> = None;
         let sol = care_checked::<N, M>(
             a,
             e,
@@ -359,7 +359,7 @@ where
             &mut |acl| {
                 let b = Balanced::new(acl).ok()?;
                 let s = abscissa_balanced(&b.b);
-                balanced = Some(b);
+                balanced = Some((*acl, b));
                 s
             },
         )?;
@@ -367,7 +367,10 @@ where
         let [p1, p2, _] = self.warm;
         self.warm = [sol.p, p1, p2];
         let pss = sol.p;
-        let acl = a - e * pss;
+        let (acl, balanced) = match balanced {
+            Some((acl, b)) => (acl, Some(b)),
+            None => (a - e * pss, None),
+        };
         if sol.abscissa >= 0.0 {
             return Err(SdreError::Unstable(sol.abscissa));
         }
