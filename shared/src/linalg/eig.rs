@@ -28,24 +28,72 @@ pub fn abscissa<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<f64> {
     if !a.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let mut h = *a;
-    super::balance::balance(&mut h);
-    hessenberg(&mut h);
-    let mut wr = [0.0; N];
-    hqr(&mut h, &mut wr)?;
-    Some(wr.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    let mut b = *a;
+    super::balance::balance(&mut b);
+    abscissa_balanced(&b)
 }
 
 /// Largest real part of the eigenvalues of a matrix already balanced (the tracker's
 /// [`crate::sdre::horizon::Balanced`]); `None` as [`abscissa`].
 pub fn abscissa_balanced<const N: usize>(b: &SMatrix<f64, N, N>) -> Option<f64> {
+    abscissa_warm(b, &mut Shifts::default())
+}
+
+/// The eigenvalues of the last call of [`abscissa_warm`], by the position at which the QR
+/// iteration found them. For a nearby matrix (the closed loop of the next period) they are
+/// the first shifts of each block, which then deflates in about one sweep instead of two or
+/// three; any shift is valid, so a poor one costs a sweep, never the result.
+#[derive(Debug, Clone, Copy)]
+pub struct Shifts<const N: usize> {
+    re: [f64; N],
+    im: [f64; N],
+    known: bool,
+}
+
+impl<const N: usize> Default for Shifts<N> {
+    fn default() -> Self {
+        Shifts {
+            re: [0.0; N],
+            im: [0.0; N],
+            known: false,
+        }
+    }
+}
+
+impl<const N: usize> Shifts<N> {
+    /// The shift quantities (x, y, w) of [`shifts`] for the eigenvalues last found at the
+    /// one-based positions nn − 1 and nn, less the shift `t` already taken out of the diagonal:
+    /// x + y their sum and x y − w their product.
+    fn pair(&self, nn: usize, t: f64) -> (f64, f64, f64) {
+        let (ra, ia) = (self.re[nn - 2] - t, self.im[nn - 2]);
+        let (rb, ib) = (self.re[nn - 1] - t, self.im[nn - 1]);
+        let sum = ra + rb;
+        let product = ra * rb - ia * ib;
+        let half = 0.5 * sum;
+        (half, half, half * half - product)
+    }
+}
+
+/// [`abscissa_balanced`], with the last call's eigenvalues as the first shifts (`shifts` then
+/// holds this call's).
+pub fn abscissa_warm<const N: usize>(
+    b: &SMatrix<f64, N, N>,
+    shifts: &mut Shifts<N>,
+) -> Option<f64> {
     if !b.iter().all(|v| v.is_finite()) {
         return None;
     }
     let mut h = *b;
     hessenberg(&mut h);
-    let mut wr = [0.0; N];
-    hqr(&mut h, &mut wr)?;
+    let (mut wr, mut wi) = ([0.0; N], [0.0; N]);
+    let warm = shifts.known.then_some(&*shifts);
+    let found = hqr(&mut h, (&mut wr, &mut wi), warm);
+    *shifts = Shifts {
+        re: wr,
+        im: wi,
+        known: found.is_some(),
+    };
+    found?;
     Some(wr.iter().copied().fold(f64::NEG_INFINITY, f64::max))
 }
 
@@ -103,9 +151,16 @@ fn hessenberg<const N: usize>(h: &mut SMatrix<f64, N, N>) {
 /// Iterations allowed per eigenvalue (exceptional shifts at every tenth).
 const MAX_ITS: u32 = 60;
 
-/// Real parts of the eigenvalues of an upper Hessenberg matrix (`hqr`); `h` is destroyed.
-/// `None` when an eigenvalue takes more than [`MAX_ITS`] iterations.
-fn hqr<const N: usize>(h: &mut SMatrix<f64, N, N>, wr: &mut [f64; N]) -> Option<()> {
+/// The eigenvalues (real parts `wr`, imaginary `wi`) of an upper Hessenberg matrix (`hqr`),
+/// the first sweep of each block shifted by `warm`'s pair at its position when given; `h` is
+/// destroyed. Returns the sweeps taken; `None` when an eigenvalue takes more than [`MAX_ITS`]
+/// iterations.
+fn hqr<const N: usize>(
+    h: &mut SMatrix<f64, N, N>,
+    (wr, wi): (&mut [f64; N], &mut [f64; N]),
+    warm: Option<&Shifts<N>>,
+) -> Option<u32> {
+    let mut sweeps = 0;
     let n = N;
     let mut anorm = 0.0;
     for i in 1..=n {
@@ -135,6 +190,7 @@ fn hqr<const N: usize>(h: &mut SMatrix<f64, N, N>, wr: &mut [f64; N]) -> Option<
             if l == nn {
                 // One root found.
                 wr[nn - 1] = x + t;
+                wi[nn - 1] = 0.0;
                 nn -= 1;
                 break;
             }
@@ -150,9 +206,11 @@ fn hqr<const N: usize>(h: &mut SMatrix<f64, N, N>, wr: &mut [f64; N]) -> Option<
                     let z = p + z.copysign(p);
                     wr[nn - 2] = x + z;
                     wr[nn - 1] = if z != 0.0 { x - w / z } else { x + z };
+                    (wi[nn - 2], wi[nn - 1]) = (0.0, 0.0);
                 } else {
                     wr[nn - 2] = x + p;
                     wr[nn - 1] = x + p;
+                    (wi[nn - 2], wi[nn - 1]) = (z, -z);
                 }
                 nn -= 2;
                 break;
@@ -161,10 +219,15 @@ fn hqr<const N: usize>(h: &mut SMatrix<f64, N, N>, wr: &mut [f64; N]) -> Option<
                 return None;
             }
             its += 1;
-            double_shift_sweep(h, l, nn, its, &mut t);
+            sweeps += 1;
+            let shift = match warm {
+                Some(w) if its == 1 => w.pair(nn, t),
+                _ => shifts(h, nn, its, &mut t),
+            };
+            double_shift_sweep(h, l, nn, shift);
         }
     }
-    Some(())
+    Some(sweeps)
 }
 
 /// The shift quantities x, y, w of the trailing 2 × 2 block, exceptional at every tenth
@@ -223,16 +286,14 @@ fn sweep_start<const N: usize>(
     }
 }
 
-/// One Francis double-shift QR sweep on rows and columns l..=nn (one-based), with an
-/// exceptional shift at every tenth iteration (`t` accumulates the shifts taken out).
+/// One Francis double-shift QR sweep on rows and columns l..=nn (one-based) with the shift
+/// quantities (x, y, w) of [`shifts`].
 fn double_shift_sweep<const N: usize>(
     h: &mut SMatrix<f64, N, N>,
     l: usize,
     nn: usize,
-    its: u32,
-    t: &mut f64,
+    (x, y, w): (f64, f64, f64),
 ) {
-    let (x, y, w) = shifts(h, nn, its, t);
     let (m, mut p, mut q, mut r) = sweep_start(h, l, nn, (x, y, w));
     let mut x = x;
     for i in (m + 2)..=nn {
@@ -398,6 +459,60 @@ mod tests {
                 "case {case}: {got} vs {top}"
             );
         }
+    }
+
+    /// Eigenvalues and sweeps of a balanced matrix, warm from `shifts` or cold.
+    fn solve6(b: &nalgebra::Matrix6<f64>, shifts: Option<&Shifts<6>>) -> ([f64; 6], u32) {
+        let mut h = *b;
+        hessenberg(&mut h);
+        let (mut wr, mut wi) = ([0.0; 6], [0.0; 6]);
+        let sweeps = hqr(&mut h, (&mut wr, &mut wi), shifts).unwrap();
+        wr.sort_by(f64::total_cmp);
+        (wr, sweeps)
+    }
+
+    /// Along a slowly moving closed loop (the controller's, period after period) the last
+    /// call's eigenvalues as first shifts give the same spectrum in fewer sweeps; shifts from an
+    /// unrelated matrix still give the right spectrum.
+    #[test]
+    fn warm_shifts_give_the_spectrum_in_fewer_sweeps() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut random =
+            || nalgebra::Matrix6::<f64>::from_fn(|_, _| 2.0 * rng.random::<f64>() - 1.0);
+        let (a0, a1, unrelated) = (random() * 20.0, random(), random() * 50.0);
+        let (mut cold_sweeps, mut warm_sweeps) = (0, 0);
+        let mut shifts = Shifts::<6>::default();
+        for k in 0..500 {
+            let mut b = a0 + a1 * (k as f64 * 1e-3);
+            super::super::balance::balance(&mut b);
+            let (cold, n_cold) = solve6(&b, None);
+            let (warm, n_warm) = solve6(&b, shifts.known.then_some(&shifts));
+            let scale = cold.iter().map(|v| v.abs()).fold(1.0, f64::max);
+            for (c, w) in cold.iter().zip(&warm) {
+                assert!(
+                    (c - w).abs() <= 1e-12 * scale,
+                    "k = {k}: {cold:?} vs {warm:?}"
+                );
+            }
+            let top = abscissa_warm(&b, &mut shifts).unwrap();
+            assert!((top - cold[5]).abs() <= 1e-12 * scale);
+            (cold_sweeps, warm_sweeps) = (cold_sweeps + n_cold, warm_sweeps + n_warm);
+            let mut far = unrelated;
+            super::super::balance::balance(&mut far);
+            let mut wrong = Shifts::default();
+            abscissa_warm(&far, &mut wrong).unwrap();
+            let (odd, _) = solve6(&b, Some(&wrong));
+            for (c, w) in cold.iter().zip(&odd) {
+                assert!(
+                    (c - w).abs() <= 1e-10 * scale,
+                    "k = {k}: {cold:?} vs {odd:?}"
+                );
+            }
+        }
+        assert!(
+            warm_sweeps * 4 < cold_sweeps * 3,
+            "warm {warm_sweeps} against cold {cold_sweeps} sweeps"
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ use super::parts::{Laps, NoLaps, Part};
 use super::preview::{preview_integrals_with, state_point, Exponentials};
 use super::{SdreError, Variant};
 use crate::linalg::care::care_checked;
-use crate::linalg::eig::abscissa_balanced;
+use crate::linalg::eig::{abscissa_warm, Shifts};
 use crate::linalg::lyap::LyapCache;
 use crate::linalg::{inverse, Spectrum};
 use crate::model::{Dynamics, Finger, MAX_JOINTS};
@@ -105,6 +105,8 @@ pub struct Tracker<const J: usize, const N: usize, const M: usize, const K: usiz
     /// Lyapunov factorisations kept from period to period: Newton–Kleinman's and D's.
     lyap_newton: LyapCache<N, K>,
     lyap_d: LyapCache<N, K>,
+    /// The last closed loop's eigenvalues, the next stability check's first shifts.
+    shifts: Shifts<N>,
     /// The `lqr` baseline's gain, once computed.
     lqr: Option<LqrGain<J, N>>,
     /// Where the `computed-torque` baseline started.
@@ -154,6 +156,7 @@ where
             history: 0,
             lyap_newton: LyapCache::new(),
             lyap_d: LyapCache::new(),
+            shifts: Shifts::default(),
             lqr: None,
             ct_start: None,
             ahead: None,
@@ -173,6 +176,7 @@ where
         self.ahead = None;
         self.lyap_newton.invalidate();
         self.lyap_d.invalidate();
+        self.shifts = Shifts::default();
     }
 
     /// The SDC pair at a state: A(x), B(x), E = B R⁻¹ Bᵀ, and G(q).
@@ -348,6 +352,7 @@ where
         // a poor guess only costs the cold solve.
         let guess = extrapolate(&self.warm, self.history);
         let cache = &mut self.lyap_newton;
+        let shifts = &mut self.shifts;
         // The stability check forms and balances the closed loop; the horizon reuses both.
         let mut balanced: Option<(SMatrix<f64, N, N>, Balanced<N>)> = None;
         let sol = care_checked::<N, M>(
@@ -358,7 +363,7 @@ where
             &mut |a, c, g| cache.solve(a, c, g),
             &mut |acl| {
                 let b = Balanced::new(acl).ok()?;
-                let s = abscissa_balanced(&b.b);
+                let s = abscissa_warm(&b.b, shifts);
                 balanced = Some((*acl, b));
                 s
             },
