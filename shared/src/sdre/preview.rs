@@ -84,7 +84,7 @@ pub fn moments<const N: usize>(x: &SMatrix<f64, N, N>, len: f64, h: f64) -> Mome
 }
 
 /// A reference point in state order: z = [q1, q̇1, q2, q̇2, …] and its rate ż.
-#[inline]
+#[inline(always)]
 pub fn state_point<const N: usize>(p: &RefPoint) -> (SVector<f64, N>, SVector<f64, N>) {
     let mut z = SVector::<f64, N>::zeros();
     let mut zd = SVector::<f64, N>::zeros();
@@ -222,7 +222,7 @@ impl<const N: usize> Combined<N> {
     }
 
     /// e x + W y (v's even entries taken as h times z's odd ones).
-    #[inline]
+    #[inline(always)]
     fn next(&self, x: &SVector<f64, N>, y: &Point<N>) -> SVector<f64, N> {
         let mut out = self.e * x + self.z * y.0;
         for k in 0..N / 2 {
@@ -230,6 +230,62 @@ impl<const N: usize> Combined<N> {
         }
         out
     }
+}
+
+/// The two recursions over the whole segments of `points` (its last point the range's end):
+/// â backward with `ca`, b̂ forward with `cb`, in one loop.
+#[inline(always)]
+fn recursions_portable<const N: usize>(
+    ca: &Combined<N>,
+    cb: &Combined<N>,
+    (mut ahat, mut bhat): (SVector<f64, N>, SVector<f64, N>),
+    points: &[RefPoint],
+    h: f64,
+) -> (SVector<f64, N>, SVector<f64, N>) {
+    let point = |p: &RefPoint| -> Point<N> {
+        let (z, zd) = state_point::<N>(p);
+        (z, zd * h)
+    };
+    let full = points.len() - 1;
+    for i in 0..full {
+        ahat = ca.next(&ahat, &point(&points[full - i]));
+        bhat = cb.next(&bhat, &point(&points[i]));
+    }
+    (ahat, bhat)
+}
+
+/// [`recursions_portable`] compiled for AVX: the same operations in the same order (no fused
+/// multiply-add), four lanes wide instead of two; the result is the portable one bit for bit
+/// (tested).
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn recursions_avx<const N: usize>(
+    ca: &Combined<N>,
+    cb: &Combined<N>,
+    hats: (SVector<f64, N>, SVector<f64, N>),
+    points: &[RefPoint],
+    h: f64,
+) -> (SVector<f64, N>, SVector<f64, N>) {
+    recursions_portable(ca, cb, hats, points, h)
+}
+
+/// The recursions on the widest vectors the CPU has (AVX where there is, detected once).
+fn recursions<const N: usize>(
+    ca: &Combined<N>,
+    cb: &Combined<N>,
+    hats: (SVector<f64, N>, SVector<f64, N>),
+    points: &[RefPoint],
+    h: f64,
+) -> (SVector<f64, N>, SVector<f64, N>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU supports AVX, checked on the line above.
+        return unsafe { recursions_avx(ca, cb, hats, points, h) };
+    }
+    recursions_portable(ca, cb, hats, points, h)
 }
 
 /// The integration range [0, end] in whole segments of `h` (at most `last`) and the remainder
@@ -382,13 +438,10 @@ pub fn preview_integrals_with<const N: usize>(
     let (pa, pb) = (&wh.pa, &wh.pb);
     let ca = Combined::new(&wh.et, [&pa[0], &pa[1], &pa[2], &pa[3]], h);
     let cb = Combined::new(&wh.e, [&pb[2], &pb[3], &pb[0], &pb[1]], h);
-    let mut ahat = a - wh.a_lo(&end);
+    let ahat = a - wh.a_lo(&end);
     // b: forward from t, in the same loop as a (two independent chains of products).
-    let mut bhat = -wh.b_hi(&point(0));
-    for i in 0..full {
-        ahat = ca.next(&ahat, &point(full - i));
-        bhat = cb.next(&bhat, &point(i));
-    }
+    let bhat = -wh.b_hi(&point(0));
+    let (ahat, bhat) = recursions(&ca, &cb, (ahat, bhat), &points[..=full], h);
     let a = ahat + wh.a_lo(&point(0));
     let mut b = bhat + wh.b_hi(&end);
     if let Some(w) = &wr {
@@ -411,7 +464,52 @@ use crate::linalg::expm;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Matrix4;
+    use nalgebra::{Matrix4, Matrix6};
+
+    /// The recursions compiled for AVX give the portable build's result bit for bit (where the
+    /// CPU has AVX; elsewhere only the portable build runs).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx_recursions_are_the_portable_ones() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..20 {
+            let mut m = || Matrix6::from_fn(|_, _| next());
+            let ca = Combined {
+                e: m() * 0.5,
+                z: m(),
+                v: m(),
+            };
+            let cb = Combined {
+                e: m() * 0.5,
+                z: m(),
+                v: m(),
+            };
+            let points: Vec<RefPoint> = (0..64)
+                .map(|_| RefPoint {
+                    q: std::array::from_fn(|_| next()),
+                    qd: std::array::from_fn(|_| next() * 3.0),
+                    qdd: std::array::from_fn(|_| next() * 30.0),
+                })
+                .collect();
+            let hats = (
+                SVector::from_fn(|_, _| next()),
+                SVector::from_fn(|_, _| next()),
+            );
+            let portable = recursions_portable(&ca, &cb, hats, &points, 0.02);
+            // SAFETY: AVX is present, checked above.
+            let avx = unsafe { recursions_avx(&ca, &cb, hats, &points, 0.02) };
+            assert_eq!(portable, avx);
+        }
+    }
 
     /// Φ from the segment's powers, a partial segment and the held tail equals one exponential
     /// of the whole horizon, for a horizon inside the window, on a segment boundary, and past
