@@ -240,6 +240,7 @@ pub fn is_positive_definite<const N: usize>(a: &SMatrix<f64, N, N>) -> bool {
 mod tests {
     use super::*;
     use nalgebra::{Matrix3, Vector3};
+    use rand::{RngExt, SeedableRng};
 
     #[test]
     fn solves_against_nalgebra() {
@@ -256,13 +257,8 @@ mod tests {
     /// (pivoting on every step: the matrices are not diagonally dominant).
     #[test]
     fn fixed_size_solve_is_the_runtime_elimination() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut next = || rng.random::<f64>() - 0.5;
         for _ in 0..200 {
             let a = SMatrix::<f64, 6, 6>::from_fn(|_, _| next());
             let b = SMatrix::<f64, 6, 4>::from_fn(|_, _| next() * 10.0);

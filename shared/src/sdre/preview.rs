@@ -465,6 +465,7 @@ use crate::linalg::expm;
 mod tests {
     use super::*;
     use nalgebra::{Matrix4, Matrix6};
+    use rand::{RngExt, SeedableRng};
 
     /// The recursions compiled for AVX give the portable build's result bit for bit (where the
     /// CPU has AVX; elsewhere only the portable build runs).
@@ -474,13 +475,8 @@ mod tests {
         if !std::arch::is_x86_feature_detected!("avx") {
             return;
         }
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut next = || rng.random::<f64>() - 0.5;
         for _ in 0..20 {
             let mut m = || Matrix6::from_fn(|_, _| next());
             let ca = Combined {
