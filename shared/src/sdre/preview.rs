@@ -31,7 +31,33 @@ const BINOMIAL: [[f64; 4]; 4] = [
 
 /// Moments by a Taylor series on ℓ/2^s (‖X‖ ℓ/2^s ≤ 1/2) followed by s doublings
 /// J_k(2δ) = J_k(δ) + e^{Xδ} Σ_i C(k,i) δ^{k−i} J_i(δ).
+///
+/// Built for AVX too, chosen at run time for more than four states where the CPU has it: the
+/// same operations in the same order, the portable result bit for bit (tested). For four
+/// states the AVX build's products were slower (a 4 × 4 product 7.6 → 9.4 ns); for six the
+/// index step is 2–5 % faster.
 pub fn moments<const N: usize>(x: &SMatrix<f64, N, N>, len: f64, h: f64) -> Moments<N> {
+    #[cfg(target_arch = "x86_64")]
+    if N > 4 && std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU supports AVX, checked on the line above.
+        return unsafe { moments_avx(x, len, h) };
+    }
+    moments_portable(x, len, h)
+}
+
+/// [`moments_portable`] compiled for AVX.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn moments_avx<const N: usize>(x: &SMatrix<f64, N, N>, len: f64, h: f64) -> Moments<N> {
+    moments_portable(x, len, h)
+}
+
+/// [`moments`] on the baseline instruction set.
+#[inline(always)]
+fn moments_portable<const N: usize>(x: &SMatrix<f64, N, N>, len: f64, h: f64) -> Moments<N> {
     let id = SMatrix::<f64, N, N>::identity();
     let norm = norm1(x) * len;
     let s = if norm > 0.5 {
@@ -467,11 +493,11 @@ mod tests {
     use nalgebra::{Matrix4, Matrix6};
     use rand::{RngExt, SeedableRng};
 
-    /// The recursions compiled for AVX give the portable build's result bit for bit (where the
-    /// CPU has AVX; elsewhere only the portable build runs).
+    /// The recursions and the moments compiled for AVX give the portable build's results bit
+    /// for bit (where the CPU has AVX; elsewhere only the portable build runs).
     #[test]
     #[cfg(target_arch = "x86_64")]
-    fn avx_recursions_are_the_portable_ones() {
+    fn avx_builds_are_the_portable_ones() {
         if !std::arch::is_x86_feature_detected!("avx") {
             return;
         }
@@ -489,6 +515,7 @@ mod tests {
                 z: m(),
                 v: m(),
             };
+            let x = m() * 40.0 - Matrix6::identity() * 30.0;
             let points: Vec<RefPoint> = (0..64)
                 .map(|_| RefPoint {
                     q: std::array::from_fn(|_| next()),
@@ -504,6 +531,12 @@ mod tests {
             // SAFETY: AVX is present, checked above.
             let avx = unsafe { recursions_avx(&ca, &cb, hats, &points, 0.02) };
             assert_eq!(portable, avx);
+            for len in [0.02, 0.013, 0.2] {
+                let portable = moments_portable(&x, len, 0.02);
+                // SAFETY: AVX is present, checked above.
+                let avx = unsafe { moments_avx(&x, len, 0.02) };
+                assert_eq!((portable.e, portable.m), (avx.e, avx.m));
+            }
         }
     }
 
