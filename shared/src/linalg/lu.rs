@@ -125,7 +125,8 @@ fn factor_fixed<const N: usize>(
 
 /// [`lu_solve`] for all K right-hand sides at once, on their transpose: each elimination step
 /// is one operation on a contiguous row of K values (what [`lu_solve`] does to each column in
-/// turn, so the same result bit for bit) and the K divisions by a pivot are independent.
+/// turn, so the same values; only the sign of a zero may differ, as this one does not skip a
+/// zero multiplier) and the K divisions by a pivot are independent.
 #[inline(always)]
 fn substitute_fixed<const N: usize, const K: usize>(
     lu: &SMatrix<f64, N, N>,
@@ -253,7 +254,7 @@ mod tests {
         assert!((inv * a - Matrix3::identity()).norm() < 1e-14);
     }
 
-    /// The fixed-size solve is the runtime-sized elimination, column by column, bit for bit
+    /// The fixed-size solve gives the runtime-sized elimination's values, column by column
     /// (pivoting on every step: the matrices are not diagonally dominant).
     #[test]
     fn fixed_size_solve_is_the_runtime_elimination() {
