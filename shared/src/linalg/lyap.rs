@@ -88,9 +88,9 @@ pub const REFINE_TOL: f64 = 1e-13;
 /// Corrections after which a refined solve leaves its factors for the next call to replace: the
 /// operator has drifted so far from the factored one that each correction gains only about three
 /// digits, and a fresh factorisation (the cost of about three corrections) pays for itself within
-/// a few periods. Measured on the thesis' thumb and index (`preview`, 40,000 steps): 4.3
-/// residuals per solve and a refactorisation every 200 solves without it, 3.0 and one every 20
-/// with it, the step 5–6 % faster.
+/// a few periods. Measured on the thesis' thumb and index (`preview`, 40,000 steps): 4.2–4.3
+/// residuals per solve and a refactorisation every 200–290 solves without it, 3.0 and one
+/// every 20–30 with it, the step 5–6 % faster.
 pub const REFACTOR_AFTER: usize = 3;
 
 /// A Lyapunov solver for an operator that changes slowly from call to call (the controller's,
