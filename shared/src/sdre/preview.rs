@@ -490,14 +490,15 @@ use crate::linalg::expm;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Matrix4, Matrix6};
-    use rand::{RngExt, SeedableRng};
+    use nalgebra::Matrix4;
 
     /// The recursions and the moments compiled for AVX give the portable build's results bit
     /// for bit (where the CPU has AVX; elsewhere only the portable build runs).
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn avx_builds_are_the_portable_ones() {
+        use nalgebra::Matrix6;
+        use rand::{RngExt, SeedableRng};
         if !std::arch::is_x86_feature_detected!("avx") {
             return;
         }
