@@ -25,9 +25,7 @@ impl<const N: usize> Spectrum for SMatrix<f64, N, N> {
 
 /// Largest real part of the eigenvalues of `a`.
 pub fn abscissa<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<f64> {
-    if !a.iter().all(|v| v.is_finite()) {
-        return None;
-    }
+    // Balancing leaves what is not finite as it is; the balanced matrix is checked below.
     let mut b = *a;
     super::balance::balance(&mut b);
     abscissa_balanced(&b)
