@@ -145,7 +145,10 @@ fn the_shipped_tls_configuration_carries_a_recording_and_refuses_a_stranger() {
         String::from_utf8_lossy(&stranger.stderr)
     );
     let remote = dir.join("remote");
-    let cfg = config_copy(&dir, "thumb-sine-preview", 3.0);
+    // 30 s: in lockstep well under a second of wall time, long against the gateway's attaching
+    // (it lists the set's services every 50 ms and subscribes to each in turn) and the TLS
+    // handshake; 3 s ran in less time than those once the controller's step got faster.
+    let cfg = config_copy(&dir, "thumb-sine-preview", 30.0);
     let recorder = {
         // Started before the set, waited for after it.
         let child = Command::new(bin("hand"))
