@@ -4,10 +4,10 @@
 use std::sync::atomic::AtomicBool;
 
 use shared::clock::monotonic_ns;
-use shared::config::{Config, Mode};
+use shared::config::{Config, Mode, Wake};
 use shared::ipc::{self, Inlet, Outlet, Probe, Stream};
 use shared::msg::{CommandSample, ReferenceSample, StateSample};
-use shared::process::wake::{pace_until, Waker};
+use shared::process::wake::{pace_until, yield_until, Waker};
 use shared::process::{
     linger, setup_hand, stopped, wait_for_publishers, Absence, LoopGuard, ProcArgs, ProcError,
     ProcessKind,
@@ -204,6 +204,10 @@ fn publish_all(
                 r.deadline_misses = misses;
             })?;
         }
+        if scheduled != 0 && cfg.wake != Wake::Event {
+            let bound = cfg.spin_margin_ns.min(period_ns / 4);
+            hand_over(fingers, k, scheduled + bound)?;
+        }
         if k < last_k {
             if scheduled != 0 {
                 shared::clock::sleep_until(scheduled + period_ns / 2);
@@ -215,4 +219,26 @@ fn publish_all(
         }
     }
     Ok(Some(misses))
+}
+
+/// Realtime with a polling wake-up: once the period's references are out, keep the core (in
+/// yields) until every finger's next state is in, the period's chain done, or `until_ns`, and
+/// only then sleep: on a machine with fewer cores than processes the controller or the plant
+/// may be waiting for this core.
+fn hand_over(fingers: &mut [FingerPorts], k: u64, until_ns: u64) -> Result<(), ProcError> {
+    yield_until(
+        || {
+            let mut done = true;
+            for f in fingers.iter_mut() {
+                if f.plant.newest.is_none_or(|n| n <= k) {
+                    if let Some(s) = f.states.newest()? {
+                        f.plant.newest = Some(s.payload().k);
+                    }
+                    done &= f.plant.newest.is_some_and(|n| n > k);
+                }
+            }
+            Ok(done)
+        },
+        until_ns,
+    )
 }

@@ -22,7 +22,11 @@ pub fn monotonic_ns() -> u64 {
 }
 
 /// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it has passed).
+/// It yields first: a process of the same priority waiting for this core (the next stage of
+/// the chain, on a machine with fewer cores than processes) then runs at once, not after the
+/// sleep's timer is armed, which on a VM takes several microseconds (docs/architecture.md §3).
 pub fn sleep_until(deadline_ns: u64) {
+    std::thread::yield_now();
     let ts = TimeSpec::new(
         (deadline_ns / 1_000_000_000) as i64,
         (deadline_ns % 1_000_000_000) as i64,

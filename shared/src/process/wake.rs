@@ -127,6 +127,20 @@ pub fn pace_until(deadline_ns: u64, wake: Wake, margin_ns: u64) {
     }
 }
 
+/// Keep the core until `done` answers true or CLOCK_MONOTONIC reaches `until_ns`, yielding it
+/// between polls to any process of the same priority waiting for it. A loop that would go to
+/// sleep right after publishing calls this first when its consumers may share its core: a
+/// yield hands the core over in about a microsecond, while going to sleep arms a timer, which
+/// costs several on a VM (docs/architecture.md §3). `done` is polled at least once.
+pub fn yield_until<E>(mut done: impl FnMut() -> Result<bool, E>, until_ns: u64) -> Result<(), E> {
+    loop {
+        if done()? || monotonic_ns() >= until_ns {
+            return Ok(());
+        }
+        std::thread::yield_now();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,5 +179,35 @@ mod tests {
             pace_until(deadline, wake, 500_000);
             assert!(monotonic_ns() >= deadline, "{wake:?} returned early");
         }
+    }
+
+    #[test]
+    fn yield_until_stops_at_done_or_at_the_bound() {
+        // Done on the third poll: returned then, the bound an hour away.
+        let mut polls = 0;
+        let hour = monotonic_ns() + 3_600_000_000_000;
+        let r: Result<(), ()> = yield_until(
+            || {
+                polls += 1;
+                Ok(polls == 3)
+            },
+            hour,
+        );
+        assert_eq!((r, polls), (Ok(()), 3));
+        // Never done: returned at the bound, not before.
+        let until = monotonic_ns() + 2_000_000;
+        let r: Result<(), ()> = yield_until(|| Ok(false), until);
+        assert!(r.is_ok() && monotonic_ns() >= until);
+        // A bound in the past polls once; an error is returned as it is.
+        let mut polls = 0;
+        let r: Result<(), ()> = yield_until(
+            || {
+                polls += 1;
+                Ok(false)
+            },
+            0,
+        );
+        assert_eq!((r, polls), (Ok(()), 1));
+        assert_eq!(yield_until(|| Err("gone"), hour), Err("gone"));
     }
 }
