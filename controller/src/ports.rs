@@ -22,6 +22,12 @@ pub(crate) struct Known {
     pub(crate) qd: [f64; MAX_JOINTS],
 }
 
+/// Whether reference `r` (realtime) is too late to answer while a newer one waits: its period
+/// ended more than a period ago. A lockstep reference (no deadline) never is.
+pub fn overdue(r: &ReferenceSample, period_ns: u64) -> bool {
+    r.scheduled_ns != 0 && shared::clock::monotonic_ns() > r.scheduled_ns + 2 * period_ns
+}
+
 /// The controller's ports, with the checks of what comes in (`shared::check`).
 pub(crate) struct Ports {
     pub(crate) references: Inlet<ReferenceSample>,
@@ -31,12 +37,18 @@ pub(crate) struct Ports {
     pub(crate) references_rejected: Rejections,
     pub(crate) states_rejected: Rejections,
     pub(crate) last_reference_k: Option<u64>,
+    /// The period (ns): how late a reference may be answered while a newer one waits.
+    pub(crate) period_ns: u64,
 }
 
 impl Ports {
-    /// The newest reference, if one came that passes the checks (the others are counted).
+    /// The next reference in order, if one came that passes the checks (the others are
+    /// counted). Every reference is answered while the controller keeps up; one whose period
+    /// ended more than a period ago is passed over (counted lost) when a newer one is pending,
+    /// so a controller that fell behind answers at most two periods late.
     pub(crate) fn reference(&mut self) -> Result<Option<Received<ReferenceSample>>, ProcError> {
-        let Some(s) = self.references.newest()? else {
+        let period_ns = self.period_ns;
+        let Some(s) = self.references.oldest_fresh(|r| overdue(r, period_ns))? else {
             return Ok(None);
         };
         let r = s.payload();
@@ -59,11 +71,23 @@ impl Ports {
         }
     }
 
-    /// Take the newest state into `known` if it passes the checks (the others are counted).
-    pub(crate) fn refresh(&mut self, known: &mut Option<Known>) -> Result<(), ProcError> {
-        let Some(s) = self.states.newest()? else {
-            return Ok(());
-        };
+    /// Take the states that came, in order, into `known` (each that passes the checks; the
+    /// others are counted) up to the first of period `k` or later. In the set's rhythm that
+    /// one is the only one pending (one receive); after a burst (a plant catching up) the
+    /// older ones are read on the way, none lost, the newest kept.
+    pub(crate) fn refresh(&mut self, known: &mut Option<Known>, k: u64) -> Result<(), ProcError> {
+        while let Some(s) = self.states.oldest()? {
+            let reached = s.payload().k >= k;
+            self.take(&s, known);
+            if reached {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Take state `s` into `known` if it passes the checks (or count it).
+    fn take(&mut self, s: &Received<StateSample>, known: &mut Option<Known>) {
         let p = s.payload();
         match check::state(p, &self.limits).and_then(|_| check::fresh(p.k, known.map(|x| x.k))) {
             Ok(()) => {
@@ -83,7 +107,6 @@ impl Ports {
                 }
             }
         }
-        Ok(())
     }
 
     /// Rejected references and states so far, with the transport's out-of-order ones.
@@ -143,8 +166,8 @@ pub(crate) fn open_ports(
     cleaned: u64,
     stop: &AtomicBool,
 ) -> Result<Ports, ProcError> {
-    let references = Inlet::open_for(node, bus, Stream::Reference, 1, cfg.wake)?;
-    let states = Inlet::open_for(node, bus, Stream::State, 1, cfg.wake)?;
+    let references = Inlet::open_for(node, bus, Stream::Reference, ipc::IN_ORDER_BUFFER, cfg.wake)?;
+    let states = Inlet::open_for(node, bus, Stream::State, ipc::IN_ORDER_BUFFER, cfg.wake)?;
     tracing::info!(
         "{} finger, variant {}, {} mode, services {}/{}/…; reclaimed {cleaned} dead node(s)",
         cfg.finger_name,
@@ -174,8 +197,7 @@ pub(crate) fn open_ports(
     states.connect()?;
     // The command publisher comes last, just before the loop (the controller is built
     // already): the plant publishes its initial state, and reference-gen starts its periods,
-    // only once they see it, so the first reference finds this process in its loop (a buffer
-    // of one would otherwise let the second reference overwrite the first before it is read).
+    // only once they see it, so the first reference finds this process in its loop.
     let mut ports = Ports {
         references,
         states,
@@ -184,6 +206,7 @@ pub(crate) fn open_ports(
         references_rejected: Rejections::default(),
         states_rejected: Rejections::default(),
         last_reference_k: None,
+        period_ns: (cfg.period * 1e9).round() as u64,
     };
     ports.commands.connect()?;
     Ok(ports)
@@ -211,5 +234,25 @@ pub(crate) fn note_failure(ports: &mut Ports, controller: &Controller, out: &Ste
                 ),
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_late_reference_is_overdue_two_periods_after_its_deadline() {
+        let period_ns = 1_000_000;
+        let now = shared::clock::monotonic_ns();
+        let at = |scheduled_ns| ReferenceSample {
+            scheduled_ns,
+            ..shared::msg::blank()
+        };
+        assert!(!overdue(&at(now), period_ns));
+        assert!(!overdue(&at(now - period_ns), period_ns));
+        assert!(overdue(&at(now - 3 * period_ns), period_ns));
+        // Lockstep has no deadline: never overdue.
+        assert!(!overdue(&at(0), period_ns));
     }
 }

@@ -279,7 +279,7 @@ fn answer(
     let received_ns = monotonic_ns();
     let rstamp = *sample.user_header();
     let r: &ReferenceSample = sample.payload();
-    f.ports.refresh(&mut f.known)?;
+    f.ports.refresh(&mut f.known, r.k)?;
     if f.cfg.mode == Mode::Lockstep {
         // The state of this period was published before its reference; wait if it is not
         // here yet.
@@ -288,7 +288,7 @@ fn answer(
                 return Ok(None);
             }
             waker.wait(&f.ports.states)?;
-            f.ports.refresh(&mut f.known)?;
+            f.ports.refresh(&mut f.known, r.k)?;
         }
     }
     let (k, scheduled_ns) = (r.k, r.scheduled_ns);

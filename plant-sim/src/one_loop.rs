@@ -91,7 +91,10 @@ fn run_loop(sims: &mut [Sim], stop: &AtomicBool) -> Result<bool, ProcError> {
         }
         let mut came = false;
         for s in sims.iter_mut().filter(|s| !s.done) {
-            let Some(c) = s.side.command()? else {
+            let Some(c) = s.side.next_command()? else {
+                // One rejected: more may wait. Every pending command is stepped before the
+                // loop waits again (a burst after a stalled period loses none).
+                came |= s.side.pending();
                 continue;
             };
             came = true;

@@ -85,12 +85,21 @@ fn run_finger(
     let _rt = shared::rt::LeaveOnDrop;
     shared::process::sd::ready("plant-sim");
     let guard = LoopGuard::enter();
+    // A command was just taken: every pending one is stepped before the loop waits again (a
+    // burst after a stalled period loses none).
+    let mut more = false;
     while next <= last {
         if stopped(stop) {
             return Ok(());
         }
-        waker.wait(&side.commands)?;
-        let Some(c) = side.command()? else {
+        if !more {
+            waker.wait(&side.commands)?;
+        }
+        let Some(c) = side.next_command()? else {
+            more = side.pending(); // one was rejected; more may wait
+            if more {
+                continue;
+            }
             if stopped(stop) {
                 return Ok(());
             }
@@ -103,6 +112,7 @@ fn run_finger(
             continue;
         };
         absence.back();
+        more = true;
         let (cmd, seq, received_ns) = (c.sample, c.seq, c.received_ns);
         if cmd.k < next {
             continue; // an old command (cannot happen in lockstep)

@@ -84,10 +84,6 @@ fn open_board(args: &ProcArgs, cfg: &Config) -> Result<(String, Board, MaestroEr
     Ok((path, board, errors))
 }
 
-/// Commands a finger's inlet holds: the bridge steps its twin through every one in order, so
-/// a burst (a controller catching up after a late period) loses none.
-const COMMAND_BUFFER: usize = 8;
-
 /// One finger's services.
 struct FingerSide {
     side: PlantSide,
@@ -125,14 +121,7 @@ fn open_sides(
     let mut sides = Vec::with_capacity(fingers.len());
     for (cfg, bus) in fingers {
         sides.push(FingerSide {
-            side: PlantSide::open_buffered(
-                node,
-                bus,
-                cfg,
-                Source::ESTIMATED,
-                stop,
-                COMMAND_BUFFER,
-            )?,
+            side: PlantSide::open(node, bus, cfg, Source::ESTIMATED, stop)?,
             frames: Outlet::<ServoSample>::open(node, bus, Stream::Servo)?,
             done: false,
             last_k: None,

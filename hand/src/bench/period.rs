@@ -52,8 +52,20 @@ fn open(cfg: &Config) -> Result<(ipc::SvcNode, Ports)> {
     let mut ports = Ports {
         ref_out: Outlet::open(&node, &bus, Stream::Reference)?,
         state_out: Outlet::open(&node, &bus, Stream::State)?,
-        refs: Inlet::open_for(&node, &bus, Stream::Reference, 1, Wake::Hybrid)?,
-        states: Inlet::open_for(&node, &bus, Stream::State, 1, Wake::Hybrid)?,
+        refs: Inlet::open_for(
+            &node,
+            &bus,
+            Stream::Reference,
+            ipc::IN_ORDER_BUFFER,
+            Wake::Hybrid,
+        )?,
+        states: Inlet::open_for(
+            &node,
+            &bus,
+            Stream::State,
+            ipc::IN_ORDER_BUFFER,
+            Wake::Hybrid,
+        )?,
         cmd_out: Outlet::open(&node, &bus, Stream::Command)?,
         cmd_in: Inlet::open_for(&node, &bus, Stream::Command, 1, Wake::Hybrid)?,
     };
@@ -77,15 +89,19 @@ pub fn profile(cfg: &Config, periods: usize) -> Result<Vec<PartTime>> {
     let limits = Limits::of(&cfg.finger);
     let mut hs = histograms()?;
     let n = cfg.joints() as u32;
+    let period_ns = (cfg.period * 1e9).round() as u64;
     for (row, r) in rows.iter().zip(&samples) {
         p.ref_out.publish(|s| *s = **r)?;
         p.state_out.publish(|s| {
             (s.k, s.t, s.joints, s.q, s.qd) = (r.k, r.t, n, row.q, row.qd);
         })?;
         let t0 = monotonic_ns();
-        let sample = p.refs.newest()?.ok_or_else(|| anyhow!("no reference"))?;
+        let sample = p
+            .refs
+            .oldest_fresh(|r| controller::overdue(r, period_ns))?
+            .ok_or_else(|| anyhow!("no reference"))?;
         let t1 = monotonic_ns();
-        let state = p.states.newest()?.ok_or_else(|| anyhow!("no state"))?;
+        let state = p.states.oldest()?.ok_or_else(|| anyhow!("no state"))?;
         let x = *state.payload();
         check::state(&x, &limits).map_err(|f| anyhow!("state: {}", f.describe()))?;
         drop(state);

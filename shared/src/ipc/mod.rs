@@ -31,6 +31,10 @@ pub const ICEORYX2_VERSION: &str = "0.10.0";
 
 /// Depth of a recording subscriber's buffer (samples).
 pub const RECORD_BUFFER: usize = 256;
+/// Depth of the buffer of a consumer in the chain that takes every sample in order (the
+/// controller's references, the plant's and the bridge's commands): a burst after a stalled
+/// period (a late publisher catching up, two samples in one period) loses none.
+pub const IN_ORDER_BUFFER: usize = 8;
 /// Samples a stream's publisher keeps for a subscriber that connects after them and asks for
 /// them (`hand record` started before a set: it subscribes while the set starts, and the set
 /// may have published its first samples by then). Every consumer in the set asks for none, so
@@ -436,6 +440,29 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
                 Err(e) => return Err(svc_err(&self.name, "cannot receive", e)),
             }
         }
+    }
+
+    /// The oldest pending sample, as [`oldest`](Self::oldest), but not one that `stale` judges
+    /// too old while a newer one is pending: those are released and counted lost, so a
+    /// consumer that fell behind catches up rather than answering ever older samples. The
+    /// newest pending sample is returned even when stale.
+    pub fn oldest_fresh(
+        &mut self,
+        stale: impl Fn(&T) -> bool,
+    ) -> Result<Option<Sample<Svc, T, Stamp>>, IpcError> {
+        let Some(mut s) = self.oldest()? else {
+            return Ok(None);
+        };
+        while stale(s.payload()) {
+            match self.oldest()? {
+                Some(next) => {
+                    self.lost += 1;
+                    s = next;
+                }
+                None => break,
+            }
+        }
+        Ok(Some(s))
     }
 
     /// Receive everything pending, in order, handing each sample to `each`.

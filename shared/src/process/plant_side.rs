@@ -52,7 +52,9 @@ pub struct Command {
 }
 
 impl PlantSide {
-    /// Subscribe to commands, publish states, and wait for the controller and reference-gen.
+    /// Subscribe to commands (a buffer of [`IN_ORDER_BUFFER`](crate::ipc::IN_ORDER_BUFFER), taken in order with
+    /// [`next_command`](Self::next_command)), publish states, and wait for the controller and
+    /// reference-gen.
     pub fn open(
         node: &iceoryx2::prelude::Node<Svc>,
         bus: &Bus,
@@ -60,21 +62,13 @@ impl PlantSide {
         source: Source,
         stop: &AtomicBool,
     ) -> Result<Self, ProcError> {
-        Self::open_buffered(node, bus, cfg, source, stop, 1)
-    }
-
-    /// As [`open`](Self::open) with a command buffer of `buffer` samples (more than one for a
-    /// consumer that takes every command in order with [`next_command`](Self::next_command)).
-    pub fn open_buffered(
-        node: &iceoryx2::prelude::Node<Svc>,
-        bus: &Bus,
-        cfg: &Config,
-        source: Source,
-        stop: &AtomicBool,
-        buffer: usize,
-    ) -> Result<Self, ProcError> {
-        let commands =
-            Inlet::<CommandSample>::open_for(node, bus, Stream::Command, buffer, cfg.wake)?;
+        let commands = Inlet::<CommandSample>::open_for(
+            node,
+            bus,
+            Stream::Command,
+            crate::ipc::IN_ORDER_BUFFER,
+            cfg.wake,
+        )?;
         let references = Probe::<ReferenceSample>::open(node, bus, Stream::Reference)?;
         let mut states = Outlet::<StateSample>::open(node, bus, Stream::State)?;
         let command_name = commands.name().to_string();
@@ -141,16 +135,10 @@ impl PlantSide {
         Ok(false)
     }
 
-    /// The newest command, if one came that passes the checks: finite torques for the finger's
-    /// joints, a period after the last one used. The others are counted (the first logged).
-    pub fn command(&mut self) -> Result<Option<Command>, IpcError> {
-        let s = self.commands.newest()?;
-        self.checked(s)
-    }
-
-    /// The oldest pending command, as [`command`](Self::command) checks it: every command in
-    /// order, none skipped while the buffer holds them (`Ok(None)` also for one rejected: call
-    /// again while [`pending`](Self::pending)).
+    /// The oldest pending command, if it passes the checks: finite torques for the finger's
+    /// joints, a period after the last one used; the others are counted (the first logged).
+    /// Every command in order, none skipped while the buffer holds them (`Ok(None)` also for
+    /// one rejected: call again while [`pending`](Self::pending)).
     pub fn next_command(&mut self) -> Result<Option<Command>, IpcError> {
         let s = self.commands.oldest()?;
         self.pending = s.is_some();
