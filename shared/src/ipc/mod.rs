@@ -32,8 +32,8 @@ pub const ICEORYX2_VERSION: &str = "0.10.0";
 /// Depth of a recording subscriber's buffer (samples).
 pub const RECORD_BUFFER: usize = 256;
 /// Depth of the buffer of a consumer in the chain that takes every sample in order (the
-/// controller's references, the plant's and the bridge's commands): a burst after a stalled
-/// period (a late publisher catching up, two samples in one period) loses none.
+/// controller's references and states, the plant's and the bridge's commands): a burst after
+/// a stalled period (a late publisher catching up, two samples in one period) loses none.
 pub const IN_ORDER_BUFFER: usize = 8;
 /// Samples a stream's publisher keeps for a subscriber that connects after them and asks for
 /// them (`hand record` started before a set: it subscribes while the set starts, and the set
