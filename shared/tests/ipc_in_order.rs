@@ -40,4 +40,8 @@ fn oldest_fresh_passes_over_stale_samples_only_while_newer_ones_wait() {
         (Some(6), Some(7), Some(8))
     );
     assert_eq!(refs.lost, 3, "periods 0, 1 and 4 passed over");
+    assert_eq!(
+        refs.received, 6,
+        "2, 3, 5, 6, 7 and 8 taken: received and lost add up to 9"
+    );
 }

@@ -126,8 +126,9 @@ fn a_python_publisher_replaces_reference_gen() {
     let (pcode, plog) = reap(plant);
     assert_eq!(code, Some(0), "{out}{err}");
     // The controller answered the Python references to the last period and the plant applied
-    // them. Realtime: on a loaded machine newest-wins overwrites some references (CI saw 56 of
-    // 501 while other tests ran), and each is counted: what was answered and what was lost
+    // them. Realtime: on a loaded machine the controller passes over references overdue by two
+    // periods while newer ones wait (newest-wins overwrites did so before: CI saw 56 of 501
+    // while other tests ran), and each is counted: what was answered and what was lost
     // account for every reference published.
     assert_eq!(ccode, Some(0), "{clog}");
     let count = |after: &str| -> u64 {

@@ -443,9 +443,9 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
     }
 
     /// The oldest pending sample, as [`oldest`](Self::oldest), but not one that `stale` judges
-    /// too old while a newer one is pending: those are released and counted lost, so a
-    /// consumer that fell behind catches up rather than answering ever older samples. The
-    /// newest pending sample is returned even when stale.
+    /// too old while a newer one is pending: those are released and counted lost (not
+    /// received), so a consumer that fell behind catches up rather than answering ever older
+    /// samples. The newest pending sample is returned even when stale.
     pub fn oldest_fresh(
         &mut self,
         stale: impl Fn(&T) -> bool,
@@ -456,6 +456,9 @@ impl<T: Debug + ZeroCopySend + 'static> Inlet<T> {
         while stale(s.payload()) {
             match self.oldest()? {
                 Some(next) => {
+                    // Received but not used: lost to the consumer, not counted as received,
+                    // so received and lost still add up to what was sent.
+                    self.received -= 1;
                     self.lost += 1;
                     s = next;
                 }
