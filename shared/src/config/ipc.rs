@@ -95,7 +95,9 @@ pub struct IpcToml {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wake: Option<Wake>,
     /// Hybrid wake-up: seconds before a sample is due that a process stops sleeping and starts
-    /// polling, 0 to 1.
+    /// polling, 0 to 1. Realtime with spin or hybrid wake-up it also bounds (with a quarter
+    /// period) how long reference-gen keeps its core in yields after a period's references,
+    /// until the period's states are in.
     pub spin_margin: f64,
     /// Seconds a process waits for its peers at start, up to 3600.
     pub peer_timeout: f64,
