@@ -77,10 +77,11 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
     shared::process::sd::ready("reference-gen");
     // Each finger's first reference, computed before the loop (then each next one ahead).
     let mut next: Vec<Box<ReferenceSample>> = ports
-        .iter()
+        .iter_mut()
         .map(|f| {
             let mut r = Box::new(shared::msg::blank::<ReferenceSample>());
             f.gen.fill(0, 0, 0, &mut r);
+            f.references.stage(&r);
             r
         })
         .collect();
@@ -163,8 +164,9 @@ impl PlantWatch {
 /// Publish every period's reference of every finger, in lockstep with the plant or on
 /// absolute deadlines; the deadline misses, or None when stopped first. Each finger's next
 /// reference (its preview window: microseconds per finger) is computed ahead, half a period
-/// after the deadline in realtime when the stages of the period are done with the machine, so
-/// at the deadline every finger's is only copied out (into a sample loaned then too).
+/// after the deadline in realtime when the stages of the period are done with the machine, and
+/// written into its sample then too (`Outlet::stage`), so at the deadline every finger's is
+/// only stamped and sent.
 fn publish_all(
     cfg: &Config,
     fingers: &mut [FingerPorts],
@@ -199,7 +201,7 @@ fn publish_all(
             }
         };
         for (f, r) in fingers.iter_mut().zip(next.iter()) {
-            f.references.publish_copy(r, |r| {
+            f.references.publish_staged(r, |r| {
                 r.scheduled_ns = scheduled;
                 r.deadline_misses = misses;
             })?;
@@ -214,7 +216,7 @@ fn publish_all(
             }
             for (f, r) in fingers.iter_mut().zip(next.iter_mut()) {
                 f.gen.fill(k + 1, 0, 0, r);
-                f.references.loan_ahead();
+                f.references.stage(r);
             }
         }
     }

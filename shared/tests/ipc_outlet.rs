@@ -1,7 +1,8 @@
 //! The sending end of a stream. A sample loaned ahead (`Outlet::loan_ahead`, and at
 //! `Outlet::connect`) is the one the next publish writes: defaulted before the fill like any
 //! other, sent with the next sequence number, and never a second loan (a publisher lends one
-//! sample at a time). A publish notifies the stream's event service when it has a listener.
+//! sample at a time). A copy staged ahead (`Outlet::stage`) is what the next staged publish
+//! sends. A publish notifies the stream's event service when it has a listener.
 
 use iceoryx2::prelude::ServiceName;
 use shared::ipc::{self, Bus, Inlet, Outlet, Stream};
@@ -72,6 +73,38 @@ fn a_sample_loaned_ahead_is_defaulted_filled_and_sent_in_sequence() {
     // The fill left t alone: the sample was defaulted, not the last one's t left in it.
     want.push((n, 1000, 0.0));
     want.push((n + 1, 1001, 7.0));
+    assert_eq!(got, want);
+    assert_eq!(inlet.lost, 0);
+}
+
+#[test]
+fn a_staged_copy_is_what_the_next_publish_sends_and_never_blocks_another() {
+    let (node, bus, mut out) = state_outlet("stage");
+    let mut inlet =
+        Inlet::<StateSample>::open_existing(&node, &bus, Stream::State, ipc::RECORD_BUFFER)
+            .unwrap();
+    out.connect().unwrap();
+    let value = |k| StateSample {
+        k,
+        joints: 2,
+        ..shared::msg::blank()
+    };
+    let mut got = Vec::new();
+    // Staged, then sent with the patch: the staged copy, not a new one of the value given.
+    out.stage(&value(1));
+    out.publish_staged(&value(99), |s| s.t = 1.0).unwrap();
+    // Nothing staged: a copy of the value given.
+    out.publish_staged(&value(2), |s| s.t = 2.0).unwrap();
+    // Staged and not sent: another publish (and a loan ahead) still gets a sample.
+    out.stage(&value(3));
+    out.loan_ahead();
+    out.publish(|s| s.k = 4).unwrap();
+    // Staged twice: the second copy is the one sent.
+    out.stage(&value(5));
+    out.stage(&value(6));
+    out.publish_staged(&value(6), |s| s.t = 6.0).unwrap();
+    inlet.drain(|h, s| got.push((h.seq, s.k, s.t))).unwrap();
+    let want = vec![(0, 1, 1.0), (1, 2, 2.0), (2, 4, 0.0), (3, 6, 6.0)];
     assert_eq!(got, want);
     assert_eq!(inlet.lost, 0);
 }

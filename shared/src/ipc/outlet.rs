@@ -30,6 +30,8 @@ pub struct Outlet<T: Debug + ZeroCopySend + 'static> {
     /// The sample the next publish writes into, loaned ahead (none before the first connect,
     /// or when the loan ahead failed: the publish then loans, and reports its failure).
     ready: Option<Loaned<T>>,
+    /// The next publish's sample, written ahead of its deadline ([`Outlet::stage`]).
+    staged: Option<SampleMut<Svc, T, Stamp>>,
     name: String,
     service: PubSub<T>,
     publisher: Publisher<Svc, T, Stamp>,
@@ -64,6 +66,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             .map_err(|e| svc_err(&name, "cannot create the notifier", e))?;
         Ok(Outlet {
             ready: None,
+            staged: None,
             name,
             service,
             publisher,
@@ -114,9 +117,44 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
         self.send(sample)
     }
 
+    /// Write a copy of `value` into the next publish's sample now, ahead of its deadline, so
+    /// that [`Outlet::publish_staged`] then only patches and sends it: a copy of a large sample
+    /// (a reference's preview window: 12 KiB, about a microsecond) off the path from the
+    /// deadline to the consumers. A failed loan is not reported: the publish copies then.
+    pub fn stage(&mut self, value: &T)
+    where
+        T: Copy,
+    {
+        let Ok(mut sample) = self.loan() else {
+            return;
+        };
+        // SAFETY: as in `publish_copy`: the copy initialises the whole payload.
+        self.staged = Some(unsafe {
+            std::ptr::copy_nonoverlapping(value, sample.payload_mut().as_mut_ptr(), 1);
+            sample.assume_init()
+        });
+    }
+
+    /// Publish `value`, the copy [`Outlet::stage`] wrote ahead if there is one (it must have
+    /// been given this `value`), else a new copy; `patch` applied in place, as
+    /// [`Outlet::publish_copy`] otherwise.
+    pub fn publish_staged(&mut self, value: &T, patch: impl FnOnce(&mut T)) -> Result<u64, IpcError>
+    where
+        T: Copy,
+    {
+        match self.staged.take() {
+            Some(mut sample) => {
+                patch(sample.payload_mut());
+                self.send(sample)
+            }
+            None => self.publish_copy(value, patch),
+        }
+    }
+
     /// A sample loaned for writing, its payload uninitialised: the one loaned ahead, or a new
-    /// loan.
+    /// loan (a sample staged and not sent is released first: one is lent at a time).
     fn loan(&mut self) -> Result<Loaned<T>, IpcError> {
+        self.staged = None;
         if let Some(sample) = self.ready.take() {
             return Ok(sample);
         }
@@ -129,7 +167,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
     /// Loan the next publish's sample now, if it is not yet. A failure here is not reported:
     /// the publish loans again and reports its own.
     pub fn loan_ahead(&mut self) {
-        if self.ready.is_none() {
+        if self.ready.is_none() && self.staged.is_none() {
             let _t = Transport::enter();
             self.ready = self.publisher.loan_uninit().ok();
         }
