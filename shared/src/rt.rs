@@ -76,6 +76,11 @@ fn current_policy() -> (String, bool) {
     }
 }
 
+/// The CPUs the calling thread may run on (empty if the kernel does not say).
+pub fn allowed_cpus() -> Vec<usize> {
+    current_cpus()
+}
+
 fn current_cpus() -> Vec<usize> {
     match sched_getaffinity(Pid::from_raw(0)) {
         Ok(set) => (0..CpuSet::count())

@@ -6,10 +6,11 @@ use std::path::PathBuf;
 use anyhow::{anyhow, Result};
 use clap::Args;
 use serde::Serialize;
-use shared::config::{self, Fingers, Grouping, Hand, Mode, Schedule, Wake};
+use shared::config::{self, Fingers, Grouping, Hand, Layout, Mode, Schedule, Wake};
 use shared::process::ProcessKind;
 
-use super::beside::{self, GatewayMode};
+use super::beside;
+use super::setting::{resolved, settings, Setting};
 use crate::base::failure::Failure;
 use crate::machine::{self, Machine};
 use crate::report::Report;
@@ -51,6 +52,12 @@ pub struct LoopArgs {
     /// `supervise.plant_threads`). Every other setting runs with each.
     #[arg(long, value_delimiter = ',')]
     pub plant_threads: Vec<Grouping>,
+    /// Layouts to compare, comma separated: split, free (default: the configuration's
+    /// `realtime.layout`). split pins the processes at SCHED_FIFO (`--priority`), the plant
+    /// side on one CPU, reference-gen and the controllers on another; free leaves them to
+    /// the scheduler. Every other setting runs with each.
+    #[arg(long, value_delimiter = ',')]
+    pub layout: Vec<Layout>,
     /// Gateways to compare, comma separated: off, zenoh, ros2 (default: off). With zenoh a
     /// `hand gateway` republishes the set on Zenoh during the run (ros2: also on ROS 2), at
     /// normal priority; every other setting runs with each, so the table shows what it costs.
@@ -87,6 +94,8 @@ pub struct Trial {
     pub controllers: String,
     /// per-finger or one (`supervise.plant_threads`).
     pub plant_threads: String,
+    /// split or free (`realtime.layout`).
+    pub layout: String,
     /// The gateway beside the set: off, zenoh, ros2.
     pub gateway: String,
     /// The gateway's closing line (its counts), when one ran.
@@ -122,41 +131,9 @@ pub struct MaxRate {
     pub schedule: String,
     pub controllers: String,
     pub plant_threads: String,
+    pub layout: String,
     pub gateway: String,
     pub max_rate_hz: Option<f64>,
-}
-
-/// What a trial runs with besides its rate.
-#[derive(Debug, Clone, Copy)]
-struct Setting {
-    wake: Wake,
-    schedule: Schedule,
-    controllers: Grouping,
-    plant_threads: Grouping,
-    gateway: GatewayMode,
-}
-
-impl Setting {
-    /// The trial's name: the wake-up, then `-measured` for that schedule (`predicted` is the
-    /// default), `-per-finger` for a controller process per finger, `-plant-one` for plant-sim
-    /// in one loop (the defaults: one controller process, a plant thread per finger), then
-    /// `-gw-<mode>` with a gateway.
-    fn name(&self) -> String {
-        let mut n = self.wake.name().to_string();
-        if self.schedule == Schedule::Measured {
-            n += "-measured";
-        }
-        if self.controllers == Grouping::PerFinger {
-            n += "-per-finger";
-        }
-        if self.plant_threads == Grouping::One {
-            n += "-plant-one";
-        }
-        if self.gateway != GatewayMode::Off {
-            n += &format!("-gw-{}", self.gateway.name());
-        }
-        n
-    }
 }
 
 fn configure(base: &Hand, args: &LoopArgs, rate: f64, set: Setting) -> Result<Hand> {
@@ -180,6 +157,7 @@ fn configure(base: &Hand, args: &LoopArgs, rate: f64, set: Setting) -> Result<Ha
     src.controller.schedule = set.schedule;
     src.supervise.controllers = set.controllers;
     src.supervise.plant_threads = set.plant_threads;
+    src.realtime.layout = Some(set.layout);
     if let Some(Fingers::Many(list)) = src.finger.as_mut() {
         for c in list.iter_mut().filter_map(|f| f.controller.as_mut()) {
             c.schedule = set.schedule;
@@ -212,12 +190,13 @@ fn trial(
         ProcessKind::PlantSim
     };
     println!(
-        "== {rate} Hz for {} s, {} wake-up, {} schedule, controllers {}, {plant} threads {}, gateway {}",
+        "== {rate} Hz for {} s, {} wake-up, {} schedule, controllers {}, {plant} threads {}, layout {}, gateway {}",
         cfg.duration,
         set.wake.name(),
         set.schedule.name(),
         set.controllers.name(),
         set.plant_threads.name(),
+        set.layout.name(),
         set.gateway.name()
     );
     let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
@@ -249,6 +228,7 @@ fn trial(
         schedule: set.schedule.name().to_string(),
         controllers: set.controllers.name().to_string(),
         plant_threads: set.plant_threads.name().to_string(),
+        layout: set.layout.name().to_string(),
         gateway: set.gateway.name().to_string(),
         gateway_done,
         plant: plant.to_string(),
@@ -278,97 +258,6 @@ fn run_set(
     let r = crate::set_run::processes_with(hand, out, plant, Some(port), lock);
     crate::emulated::finish(&board, cfg, out)?;
     r
-}
-
-/// The settings as used in place of the options as typed: the configuration (a file or the
-/// built-in), its fingers, and every wake-up, schedule and gateway run, defaults resolved.
-fn resolved(meta: &mut crate::meta::BenchMeta, settings: &[Setting], base: &Hand, args: &LoopArgs) {
-    let Some(map) = meta.settings.as_object_mut() else {
-        return;
-    };
-    let names = |f: &dyn Fn(&Setting) -> &'static str| {
-        let mut v: Vec<&str> = Vec::new();
-        for s in settings {
-            if !v.contains(&f(s)) {
-                v.push(f(s));
-            }
-        }
-        serde_json::json!(v)
-    };
-    map.insert("wake".into(), names(&|s| s.wake.name()));
-    map.insert("schedule".into(), names(&|s| s.schedule.name()));
-    map.insert("controllers".into(), names(&|s| s.controllers.name()));
-    map.insert("plant_threads".into(), names(&|s| s.plant_threads.name()));
-    map.insert("gateway".into(), names(&|s| s.gateway.name()));
-    let config = match &args.config {
-        Some(p) => p.display().to_string(),
-        None => "built-in thumb-sine-preview".into(),
-    };
-    map.insert("config".into(), config.into());
-    let fingers: Vec<&str> = base
-        .fingers
-        .iter()
-        .map(|f| f.finger_name.as_str())
-        .collect();
-    map.insert("fingers".into(), serde_json::json!(fingers));
-    map.insert("period_s".into(), (1.0 / args.rate).into());
-}
-
-/// Every combination of the wake-ups, schedules and gateways asked for (the configuration's,
-/// and no gateway, by default).
-fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
-    // The bench runs realtime: the configuration's wake-up if it sets one, else realtime's.
-    let wakes = if args.wake.is_empty() {
-        vec![base.fingers[0]
-            .source
-            .ipc
-            .wake
-            .unwrap_or(Wake::default_for(Mode::Realtime))]
-    } else {
-        args.wake.clone()
-    };
-    let schedules = if args.schedule.is_empty() {
-        vec![base.fingers[0].prediction.schedule]
-    } else {
-        args.schedule.clone()
-    };
-    let or_default = |list: &Vec<Grouping>, default: Grouping| {
-        if list.is_empty() {
-            vec![default]
-        } else {
-            list.clone()
-        }
-    };
-    let supervise = &base.fingers[0].supervise;
-    let controllers = or_default(&args.controllers, supervise.controllers);
-    let plants = or_default(&args.plant_threads, supervise.plant_threads);
-    let gateways = if args.gateway.is_empty() {
-        vec![GatewayMode::Off]
-    } else {
-        args.gateway.clone()
-    };
-    let mut settings = Vec::new();
-    for wake in wakes {
-        for &schedule in &schedules {
-            for (&controllers, &plant_threads) in pairs(&controllers, &plants) {
-                for &gateway in &gateways {
-                    settings.push(Setting {
-                        wake,
-                        schedule,
-                        controllers,
-                        plant_threads,
-                        gateway,
-                    });
-                }
-            }
-        }
-    }
-    settings
-}
-
-/// Every pair of `a` and `b`.
-fn pairs<'a, A, B>(a: &'a [A], b: &'a [B]) -> impl Iterator<Item = (&'a A, &'a B)> {
-    a.iter().flat_map(move |x| b.iter().map(move |y| (x, y)))
 }
 
 pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
@@ -409,6 +298,7 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
                 schedule: set.schedule.name().to_string(),
                 controllers: set.controllers.name().to_string(),
                 plant_threads: set.plant_threads.name().to_string(),
+                layout: set.layout.name().to_string(),
                 gateway: set.gateway.name().to_string(),
                 max_rate_hz: found,
             });

@@ -6,7 +6,7 @@ use crate::report::Report;
 /// The table of every trial (a row per finger for a hand of several), and the highest clean
 /// rate per wake-up when searched.
 pub(super) fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
-    println!("rate [Hz]  wake-up  schedule   controllers  plant threads  gateway  finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
+    println!("rate [Hz]  wake-up  schedule   controllers  plant threads  layout  gateway  finger  passed  deadline misses  lost  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
     for t in trials {
         let rows: Vec<&Report> = if t.fingers.is_empty() {
             vec![&t.report]
@@ -20,12 +20,12 @@ pub(super) fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRa
     for m in max_rates {
         match m.max_rate_hz {
             Some(r) => println!(
-                "{} wake-up, {} schedule, controllers {}, plant threads {}, gateway {}: highest rate with no deadline miss and no loss: {r} Hz",
-                m.wake, m.schedule, m.controllers, m.plant_threads, m.gateway
+                "{} wake-up, {} schedule, controllers {}, plant threads {}, layout {}, gateway {}: highest rate with no deadline miss and no loss: {r} Hz",
+                m.wake, m.schedule, m.controllers, m.plant_threads, m.layout, m.gateway
             ),
             None => println!(
-                "{} wake-up, {} schedule, controllers {}, plant threads {}, gateway {}: no rate from {} Hz up passed",
-                m.wake, m.schedule, m.controllers, m.plant_threads, m.gateway, args.rate
+                "{} wake-up, {} schedule, controllers {}, plant threads {}, layout {}, gateway {}: no rate from {} Hz up passed",
+                m.wake, m.schedule, m.controllers, m.plant_threads, m.layout, m.gateway, args.rate
             ),
         }
     }
@@ -51,12 +51,13 @@ fn print_row(args: &LoopArgs, t: &Trial, r: &Report) {
     let misses: u64 = r.streams.iter().map(|s| s.deadline_misses).sum();
     let lost: u64 = r.streams.iter().map(|s| s.lost + s.lost_by_consumer).sum();
     println!(
-        "{:>9}  {:>7}  {:>9}  {:>11}  {:>13}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
+        "{:>9}  {:>7}  {:>9}  {:>11}  {:>13}  {:>6}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>31}  {serial}",
         t.rate_hz,
         t.wake,
         t.schedule,
         t.controllers,
         t.plant_threads,
+        t.layout,
         t.gateway,
         r.summary.finger,
         t.passed,

@@ -8,6 +8,7 @@ mod loop_table;
 pub mod peer;
 pub mod period;
 pub mod scale;
+mod setting;
 pub mod step;
 pub mod transport;
 

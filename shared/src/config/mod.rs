@@ -32,7 +32,7 @@ pub use hand::{hand_from_file, Fingers, Hand, HandPreset, MAX_FINGERS};
 pub use ipc::{IpcToml, Mode, Wake};
 pub use plant::{Perturbation, PlantToml};
 pub use problems::{Problem, Problems};
-pub use realtime::{ProcessKind, RealtimeToml};
+pub use realtime::{Layout, ProcessKind, RealtimeToml};
 pub use reference::ReferenceToml;
 pub use rejection::{Disturbance, Rejection};
 pub use run::RunToml;

@@ -19,6 +19,10 @@ pub struct RealtimeToml {
     /// `mlockall` in every process.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lock_memory: Option<bool>,
+    /// Where the processes at SCHED_FIFO that name no CPUs of their own run: `split`
+    /// (default) or `free`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<Layout>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_gen: Option<RtRequest>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -29,6 +33,57 @@ pub struct RealtimeToml {
     pub servo_bridge: Option<RtRequest>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand: Option<RtRequest>,
+}
+
+/// Where a set's processes at SCHED_FIFO run when their own sections name no CPUs
+/// (`realtime.layout`, docs/configuration.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum Layout {
+    /// The plant side (plant-sim or the servo bridge) on one CPU, reference-gen and the
+    /// controllers on another: the last two of `realtime.cpus`, or of the CPUs the set may
+    /// use. Within a CPU the chain hands over in yields, across the two a store is seen at
+    /// once, and no stage waits for a core behind others that poll (docs/benchmarks.md).
+    /// With fewer than two CPUs, as `free`.
+    #[default]
+    Split,
+    /// Wherever the scheduler puts them (within `realtime.cpus`, if given).
+    Free,
+}
+
+impl Layout {
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Split => "split",
+            Layout::Free => "free",
+        }
+    }
+
+    /// The CPU `process` is pinned to out of `pool`, the CPUs the set may use; none for a
+    /// process the layout leaves alone or a pool of fewer than two.
+    pub fn cpus_of(self, process: ProcessKind, pool: &[usize]) -> Option<Vec<usize>> {
+        let [.., plant, chain] = pool else {
+            return None;
+        };
+        match (self, process) {
+            (Layout::Free, _) | (_, ProcessKind::Hand) => None,
+            (Layout::Split, ProcessKind::ReferenceGen | ProcessKind::Controller) => {
+                Some(vec![*chain])
+            }
+            (Layout::Split, ProcessKind::PlantSim | ProcessKind::ServoBridge) => Some(vec![*plant]),
+        }
+    }
+}
+
+impl std::str::FromStr for Layout {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "split" => Ok(Layout::Split),
+            "free" => Ok(Layout::Free),
+            _ => Err(format!("unknown layout `{s}`; expected split or free")),
+        }
+    }
 }
 
 /// The processes of a set.
@@ -71,17 +126,34 @@ impl RealtimeToml {
         }
     }
 
-    /// The request of one process: the defaults merged with its own section.
+    /// The request of one process: the defaults merged with its own section; at SCHED_FIFO
+    /// with no CPUs in its own section, pinned as `layout` says (within `realtime.cpus`, or
+    /// the CPUs this process may use, which it inherited from `hand`).
     pub fn request(&self, process: ProcessKind) -> RtRequest {
-        let base = self.base();
-        let over = match process {
+        let own = self.own(process);
+        let mut req = self.base().merged(own);
+        let own_cpus = own.is_some_and(|o| o.cpus.is_some());
+        if !own_cpus && req.priority.is_some_and(|p| p > 0) {
+            let pool = match &self.cpus {
+                Some(c) => c.clone(),
+                None => crate::rt::allowed_cpus(),
+            };
+            if let Some(cpus) = self.layout.unwrap_or_default().cpus_of(process, &pool) {
+                req.cpus = Some(cpus);
+            }
+        }
+        req
+    }
+
+    /// The section of one process, if the file has one.
+    fn own(&self, process: ProcessKind) -> Option<&RtRequest> {
+        match process {
             ProcessKind::ReferenceGen => self.reference_gen.as_ref(),
             ProcessKind::Controller => self.controller.as_ref(),
             ProcessKind::PlantSim => self.plant_sim.as_ref(),
             ProcessKind::ServoBridge => self.servo_bridge.as_ref(),
             ProcessKind::Hand => self.hand.as_ref(),
-        };
-        base.merged(over)
+        }
     }
 }
 
@@ -187,6 +259,11 @@ mod tests {
             "{w}"
         );
         rt.cpus = Some(vec![0, 1, 2]);
+        let w = rt
+            .spin_warning(1, 1, plant)
+            .expect("split: each on a CPU of its own, both of them taken");
+        assert!(w.contains("on 2 CPU(s)"), "{w}");
+        rt.layout = Some(Layout::Free);
         assert_eq!(
             rt.spin_warning(1, 1, plant),
             None,
@@ -202,5 +279,44 @@ mod tests {
             .spin_warning(1, 1, plant)
             .expect("the controller alone on one CPU");
         assert!(w.contains("1 process(es)"), "{w}");
+    }
+
+    #[test]
+    fn the_split_layout_pins_the_chain_and_the_plant_side_apart_at_sched_fifo_only() {
+        use ProcessKind::*;
+        let split = Layout::Split;
+        assert_eq!(split.cpus_of(ReferenceGen, &[0, 1]), Some(vec![1]));
+        assert_eq!(split.cpus_of(Controller, &[0, 1]), Some(vec![1]));
+        assert_eq!(split.cpus_of(PlantSim, &[0, 1]), Some(vec![0]));
+        assert_eq!(split.cpus_of(ServoBridge, &[0, 2, 5, 7]), Some(vec![5]));
+        assert_eq!(split.cpus_of(Controller, &[0, 2, 5, 7]), Some(vec![7]));
+        assert_eq!(split.cpus_of(Hand, &[0, 1]), None, "hand is left alone");
+        assert_eq!(split.cpus_of(Controller, &[3]), None, "one CPU: free");
+        assert_eq!(split.cpus_of(Controller, &[]), None);
+        assert_eq!(Layout::Free.cpus_of(Controller, &[0, 1]), None);
+        // Within realtime.cpus, at SCHED_FIFO only, a process's own CPUs first.
+        let mut rt = RealtimeToml {
+            cpus: Some(vec![2, 3, 4]),
+            ..RealtimeToml::default()
+        };
+        assert_eq!(rt.request(Controller).cpus, Some(vec![2, 3, 4]), "no FIFO");
+        rt.priority = Some(80);
+        assert_eq!(rt.request(Controller).cpus, Some(vec![4]));
+        assert_eq!(rt.request(PlantSim).cpus, Some(vec![3]));
+        assert_eq!(rt.request(Hand).cpus, Some(vec![2, 3, 4]));
+        rt.plant_sim = Some(RtRequest {
+            cpus: Some(vec![2]),
+            ..RtRequest::default()
+        });
+        assert_eq!(rt.request(PlantSim).cpus, Some(vec![2]), "its own section");
+        rt.controller = Some(RtRequest {
+            priority: Some(0),
+            ..RtRequest::default()
+        });
+        assert_eq!(rt.request(Controller).cpus, Some(vec![2, 3, 4]), "normal");
+        rt.layout = Some(Layout::Free);
+        assert_eq!(rt.request(ReferenceGen).cpus, Some(vec![2, 3, 4]));
+        assert_eq!("split".parse::<Layout>(), Ok(Layout::Split));
+        assert!("fast".parse::<Layout>().is_err());
     }
 }

@@ -76,8 +76,8 @@ pub struct SuperviseToml {
     /// end-to-end latency of a five-finger hand at 1 kHz, docs/benchmarks.md), or one per
     /// finger (a hand of one finger has one either way).
     pub controllers: Grouping,
-    /// `per-finger` (default) or `one`: plant-sim simulates each finger on a thread of its
-    /// own, or every finger in one loop.
+    /// `one` (default) or `per-finger`: plant-sim simulates every finger in one loop (with the
+    /// split layout the lower latency, docs/benchmarks.md), or each on a thread of its own.
     pub plant_threads: Grouping,
 }
 
@@ -87,7 +87,7 @@ impl Default for SuperviseToml {
             restart: Restart::Never,
             max_restarts_per_minute: 3,
             controllers: Grouping::One,
-            plant_threads: Grouping::PerFinger,
+            plant_threads: Grouping::One,
         }
     }
 }
