@@ -145,6 +145,12 @@ impl RealtimeToml {
         req
     }
 
+    /// Whether `layout` chose the CPUs of `process`'s request (for the report of its set-up;
+    /// asked before the request is applied, which narrows the CPUs the layout picks from).
+    pub fn laid_out(&self, process: ProcessKind) -> bool {
+        self.request(process).cpus != self.base().merged(self.own(process)).cpus
+    }
+
     /// The section of one process, if the file has one.
     fn own(&self, process: ProcessKind) -> Option<&RtRequest> {
         match process {
@@ -303,12 +309,14 @@ mod tests {
         rt.priority = Some(80);
         assert_eq!(rt.request(Controller).cpus, Some(vec![4]));
         assert_eq!(rt.request(PlantSim).cpus, Some(vec![3]));
+        assert!(rt.laid_out(PlantSim) && !rt.laid_out(Hand));
         assert_eq!(rt.request(Hand).cpus, Some(vec![2, 3, 4]));
         rt.plant_sim = Some(RtRequest {
             cpus: Some(vec![2]),
             ..RtRequest::default()
         });
         assert_eq!(rt.request(PlantSim).cpus, Some(vec![2]), "its own section");
+        assert!(!rt.laid_out(PlantSim));
         rt.controller = Some(RtRequest {
             priority: Some(0),
             ..RtRequest::default()

@@ -167,10 +167,21 @@ fn setup_fingers(
     crate::notice::start();
     if let Some((cfg, _)) = out.first() {
         crate::ipc::set_node_timeout(Duration::from_secs_f64(cfg.peer_timeout));
-        let outcome = crate::rt::apply(process.name(), &cfg.source.realtime.request(process));
+        let rt = &cfg.source.realtime;
+        // Asked before the request is applied: the layout picks from the CPUs allowed now.
+        let laid_out = rt.laid_out(process);
+        let outcome = crate::rt::apply(process.name(), &rt.request(process));
         let line = outcome.line.as_str();
         let prefix = format!("{}: ", process.name());
-        tracing::info!("{}", line.strip_prefix(prefix.as_str()).unwrap_or(line));
+        let why = if laid_out {
+            " (its CPU from realtime.layout = \"split\")"
+        } else {
+            ""
+        };
+        tracing::info!(
+            "{}{why}",
+            line.strip_prefix(prefix.as_str()).unwrap_or(line)
+        );
     }
     Ok(out)
 }

@@ -1,0 +1,95 @@
+//! `realtime.layout` through the real binaries: at SCHED_FIFO the split layout pins
+//! reference-gen and the controller to the last CPU the set may use and plant-sim to the one
+//! before, and says so; `free` pins nothing.
+
+use hand_tests::{hand_output, scratch};
+
+/// The CPUs the `[process]` line of a set's output says it runs on, and whether it says the
+/// layout chose them.
+fn placed(output: &str, process: &str) -> (String, bool) {
+    let tag = format!("[{process}] {process}: real-time:");
+    let line = output
+        .lines()
+        .find(|l| l.contains(&tag))
+        .unwrap_or_else(|| panic!("no real-time line of {process}:\n{output}"));
+    let cpus = line
+        .split(" on CPUs ")
+        .nth(1)
+        .and_then(|r| r.split(']').next())
+        .unwrap_or_else(|| panic!("{line}"));
+    (format!("{cpus}]"), line.contains("realtime.layout"))
+}
+
+/// The CPUs this test may run on (what the set inherits).
+fn allowed() -> Vec<usize> {
+    let text = std::fs::read_to_string("/proc/self/status").unwrap();
+    let list = text
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .unwrap()
+        .trim()
+        .to_string();
+    let mut cpus = Vec::new();
+    for part in list.split(',') {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        cpus.extend(a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap());
+    }
+    cpus
+}
+
+/// The five-finger hand in realtime at SCHED_FIFO (plant-sim in one loop, the default): split
+/// by default, free when asked.
+#[test]
+fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
+    let cpus = allowed();
+    let [.., plant, chain] = cpus[..] else {
+        println!("one CPU allowed: the split layout leaves the set free; not judged");
+        return;
+    };
+    let dir = scratch("layout");
+    let root = hand_tests::root().join("configs");
+    std::fs::copy(root.join("hand-grasp.csv"), dir.join("hand-grasp.csv")).unwrap();
+    let text = std::fs::read_to_string(root.join("hand-grasp.toml"))
+        .unwrap()
+        .replace("period = 0.001", "period = 0.002")
+        .replace("duration = 10.0", "duration = 0.2");
+    for (layout, extra) in [("split", ""), ("free", "layout = \"free\"\n")] {
+        let cfg = dir.join(format!("{layout}.toml"));
+        std::fs::write(&cfg, format!("{text}\n[realtime]\npriority = 10\n{extra}")).unwrap();
+        let out = dir.join(layout);
+        let prefix = format!("layout-{layout}-{}", std::process::id());
+        let o = hand_output(&[
+            "sim",
+            "--mode",
+            "realtime",
+            "--wake",
+            "event",
+            "--prefix",
+            &prefix,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{layout}");
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let all = format!("{cpus:?}");
+        let (chain, plant) = (format!("[{chain}]"), format!("[{plant}]"));
+        let want = |cpus: &str, laid_out| (cpus.to_string(), laid_out);
+        for (process, split_cpus) in [
+            ("reference-gen", &chain),
+            ("controller", &chain),
+            ("plant-sim", &plant),
+        ] {
+            let got = placed(&text, process);
+            match layout {
+                "split" => assert_eq!(got, want(split_cpus, true), "{process}"),
+                _ => assert_eq!(got, want(&all, false), "{process}"),
+            }
+        }
+    }
+}
