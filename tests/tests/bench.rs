@@ -158,6 +158,7 @@ fn bench_loop_reports_the_stage_table() {
         "controller step",
         "command → plant",
         "end to end",
+        "deadline → plant",
         "reference-gen jitter",
     ] {
         assert!(out.contains(stage), "{stage} missing: {out}");
@@ -191,6 +192,9 @@ fn bench_loop_reports_the_stage_table() {
         };
         let (besides, total) = (p50("controller, not the step"), p50("controller total"));
         assert!(besides > 0.0 && besides <= total, "{besides} {total}");
+        // From the deadline, period by period: never less than from the reference's publish.
+        let (deadline, e2e) = (p50("deadline → plant"), p50("end to end"));
+        assert!(deadline >= e2e, "{deadline} {e2e}");
     }
     // The measured schedule computes nothing ahead; the predicted one answers most periods
     // from gains computed ahead (a state far from its prediction, after a stall, solves again).

@@ -20,6 +20,8 @@ pub use rows::*;
 /// Commands whose publish stamps are kept for the command → plant stage (by sequence number,
 /// modulo this).
 const PUBLISHED_RING: usize = 4096;
+/// States kept until their reference comes (a poll's worth is a handful).
+const EARLY_RING: usize = 64;
 
 /// Samples on their way to the writer thread.
 const RING: usize = 8192;
@@ -39,6 +41,11 @@ pub struct Recorder {
     writer: Option<std::thread::JoinHandle<Result<Written>>>,
     /// Publish stamps of recent commands (seq, published_ns) for the command → plant stage.
     cmd_published: Box<[(u64, u64); PUBLISHED_RING]>,
+    /// Deadlines of recent references (k, scheduled_ns) for the deadline → plant stage.
+    ref_deadlines: Box<[(u64, u64); PUBLISHED_RING]>,
+    /// States whose reference had not been taken yet (the period answered, published_ns):
+    /// a poll may take a period's state and only its next poll the reference.
+    early_states: [(u64, u64); EARLY_RING],
     last_ref: Option<RefRow>,
     last_state: Option<StateRow>,
     last_cmd: Option<CmdRow>,
@@ -188,6 +195,8 @@ impl Recorder {
             ring: Ring { tx, dropped: 0 },
             writer: Some(writer),
             cmd_published: Box::new([(u64::MAX, 0); PUBLISHED_RING]),
+            ref_deadlines: Box::new([(u64::MAX, 0); PUBLISHED_RING]),
+            early_states: [(u64::MAX, 0); EARLY_RING],
             last_ref: None,
             last_state: None,
             last_cmd: None,
@@ -249,6 +258,12 @@ impl Recorder {
     fn on_ref(&mut self, r: RefRow) {
         if r.scheduled_ns != 0 {
             self.stages[stage::JITTER].record(r.scheduled_ns, r.stamp.published_ns);
+            self.ref_deadlines[r.k as usize % PUBLISHED_RING] = (r.k, r.scheduled_ns);
+            let early = &mut self.early_states[r.k as usize % EARLY_RING];
+            if early.0 == r.k {
+                self.stages[stage::DEADLINE_TO_PLANT].record(r.scheduled_ns, early.1);
+                *early = (u64::MAX, 0);
+            }
         }
         self.last_ref = Some(r);
     }
@@ -281,6 +296,14 @@ impl Recorder {
             }
             st[stage::PLANT].record(s.command_received_ns, stamp.published_ns);
             st[stage::END_TO_END].record(s.origin_ns, stamp.published_ns);
+            // The state of period k answers the command, and the reference, of k - 1.
+            let answered = s.k.wrapping_sub(1);
+            let (k, deadline) = self.ref_deadlines[answered as usize % PUBLISHED_RING];
+            if k == answered {
+                st[stage::DEADLINE_TO_PLANT].record(deadline, stamp.published_ns);
+            } else {
+                self.early_states[answered as usize % EARLY_RING] = (answered, stamp.published_ns);
+            }
         }
         self.last_state = Some(row);
     }

@@ -31,8 +31,9 @@ pub mod stage {
     pub const COMMAND_TO_PLANT: usize = 4;
     pub const PLANT: usize = 5;
     pub const END_TO_END: usize = 6;
-    pub const JITTER: usize = 7;
-    pub const SERIAL_WRITE: usize = 8;
+    pub const DEADLINE_TO_PLANT: usize = 7;
+    pub const JITTER: usize = 8;
+    pub const SERIAL_WRITE: usize = 9;
 }
 
 pub(super) fn stages() -> Vec<Stage> {
@@ -64,6 +65,10 @@ pub(super) fn stages() -> Vec<Stage> {
         Stage::new(
             "end to end",
             "reference published until the state answering it was published",
+        ),
+        Stage::new(
+            "deadline → plant",
+            "the reference's absolute deadline until the state answering it was published (realtime): reference-gen's jitter, the fingers served before this one, and end to end",
         ),
         Stage::new(
             "reference-gen jitter",
