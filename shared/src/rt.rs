@@ -78,10 +78,6 @@ fn current_policy() -> (String, bool) {
 
 /// The CPUs the calling thread may run on (empty if the kernel does not say).
 pub fn allowed_cpus() -> Vec<usize> {
-    current_cpus()
-}
-
-fn current_cpus() -> Vec<usize> {
     match sched_getaffinity(Pid::from_raw(0)) {
         Ok(set) => (0..CpuSet::count())
             .filter(|c| set.is_set(*c).unwrap_or(false))
@@ -174,7 +170,7 @@ pub fn apply(process: &str, req: &RtRequest) -> RtOutcome {
         }
     }
     let (scheduling, fifo_granted) = current_policy();
-    let cpus = current_cpus();
+    let cpus = allowed_cpus();
     let asked_text = if asked.is_empty() {
         "nothing asked".to_string()
     } else {

@@ -20,28 +20,12 @@ fn placed(output: &str, process: &str) -> (String, bool) {
     (format!("{cpus}]"), line.contains("realtime.layout"))
 }
 
-/// The CPUs this test may run on (what the set inherits).
-fn allowed() -> Vec<usize> {
-    let text = std::fs::read_to_string("/proc/self/status").unwrap();
-    let list = text
-        .lines()
-        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
-        .unwrap()
-        .trim()
-        .to_string();
-    let mut cpus = Vec::new();
-    for part in list.split(',') {
-        let (a, b) = part.split_once('-').unwrap_or((part, part));
-        cpus.extend(a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap());
-    }
-    cpus
-}
-
 /// The five-finger hand in realtime at SCHED_FIFO (plant-sim in one loop, the default): split
 /// by default, free when asked.
 #[test]
 fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
-    let cpus = allowed();
+    // The CPUs this test may run on: what the set inherits.
+    let cpus = shared::rt::allowed_cpus();
     let [.., plant, chain] = cpus[..] else {
         println!("one CPU allowed: the split layout leaves the set free; not judged");
         return;

@@ -297,12 +297,14 @@ impl Recorder {
             st[stage::PLANT].record(s.command_received_ns, stamp.published_ns);
             st[stage::END_TO_END].record(s.origin_ns, stamp.published_ns);
             // The state of period k answers the command, and the reference, of k - 1.
-            let answered = s.k.wrapping_sub(1);
-            let (k, deadline) = self.ref_deadlines[answered as usize % PUBLISHED_RING];
-            if k == answered {
-                st[stage::DEADLINE_TO_PLANT].record(deadline, stamp.published_ns);
-            } else {
-                self.early_states[answered as usize % EARLY_RING] = (answered, stamp.published_ns);
+            if let Some(answered) = s.k.checked_sub(1) {
+                let (k, deadline) = self.ref_deadlines[answered as usize % PUBLISHED_RING];
+                if k == answered {
+                    st[stage::DEADLINE_TO_PLANT].record(deadline, stamp.published_ns);
+                } else {
+                    self.early_states[answered as usize % EARLY_RING] =
+                        (answered, stamp.published_ns);
+                }
             }
         }
         self.last_state = Some(row);
