@@ -11,7 +11,7 @@ Services are `<prefix>/<finger>/<stream>`; open them (never create them: the set
 
 import ctypes
 
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 MAX_JOINTS = 4
 MAX_PREVIEW = 128
 MAX_CHANNELS = 24
@@ -52,13 +52,13 @@ class ReferenceSample(ctypes.Structure):
         ("t", _f64),
         ("joints", _u32),
         ("points", _u32),
+        ("scheduled_ns", _u64),
+        ("deadline_misses", _u64),
+        ("last_k", _u64),
         ("spacing", _f64),
         ("tf", _f64),
         ("z_final", RefPoint),
         ("preview", RefPoint * MAX_PREVIEW),
-        ("scheduled_ns", _u64),
-        ("deadline_misses", _u64),
-        ("last_k", _u64),
     ]
 
 

@@ -20,15 +20,15 @@ pub fn blank<T: PlacementDefault>() -> T {
     }
 }
 
-/// Version of the sample layouts, part of every type name (`hand::v2::StateSample`): a
+/// Version of the sample layouts, part of every type name (`hand::v3::StateSample`): a
 /// process built with another layout is refused by iceoryx2 (the type names differ) instead of
 /// misreading. Bump it with any change of a sample type (and `docs/messages.md`).
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// User header of every sample: who sent it, its sequence number and when it was published.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
-#[type_name("hand::v2::Stamp")]
+#[type_name("hand::v3::Stamp")]
 pub struct Stamp {
     /// Per-publisher sequence number, from 0.
     pub seq: u64,
@@ -39,7 +39,7 @@ pub struct Stamp {
 /// The desired trajectory at period k, with its preview window and z(tf).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::ReferenceSample")]
+#[type_name("hand::v3::ReferenceSample")]
 pub struct ReferenceSample {
     /// Period index and its time t_k = k · period (s).
     pub k: u64,
@@ -47,13 +47,6 @@ pub struct ReferenceSample {
     /// Joints in use and preview points in use.
     pub joints: u32,
     pub points: u32,
-    /// Spacing of the preview points (s).
-    pub spacing: f64,
-    /// Final time tf (s) and the reference there.
-    pub tf: f64,
-    pub z_final: RefPoint,
-    /// Preview window: points at t, t + spacing, …; `preview[0]` is z(t).
-    pub preview: [RefPoint; MAX_PREVIEW],
     /// The absolute deadline this sample was scheduled for (CLOCK_MONOTONIC ns; realtime mode,
     /// 0 in lockstep).
     pub scheduled_ns: u64,
@@ -61,13 +54,20 @@ pub struct ReferenceSample {
     pub deadline_misses: u64,
     /// Index of the last period of the run (the run ends after it).
     pub last_k: u64,
+    /// Spacing of the preview points (s).
+    pub spacing: f64,
+    /// Final time tf (s) and the reference there.
+    pub tf: f64,
+    pub z_final: RefPoint,
+    /// Preview window: points at t, t + spacing, …; `preview[0]` is z(t).
+    pub preview: [RefPoint; MAX_PREVIEW],
 }
 
 /// Where a state comes from (a `u32` on the wire).
 // repr(C) with one u32 field: the layout of a u32 (iceoryx2's derive requires repr(C)).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::Source")]
+#[type_name("hand::v3::Source")]
 pub struct Source(pub u32);
 
 impl Source {
@@ -93,7 +93,7 @@ impl Source {
 /// The finger's state x(t_k).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::StateSample")]
+#[type_name("hand::v3::StateSample")]
 pub struct StateSample {
     pub k: u64,
     pub t: f64,
@@ -127,7 +127,7 @@ impl std::fmt::Display for Source {
 // repr(C) with one u32 field: the layout of a u32 (iceoryx2's derive requires repr(C)).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::CommandFlags")]
+#[type_name("hand::v3::CommandFlags")]
 pub struct CommandFlags(pub u32);
 
 impl CommandFlags {
@@ -172,7 +172,7 @@ impl std::ops::BitOrAssign for CommandFlags {
 /// The joint torques computed for period k, with what they answer and the step's diagnostics.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::CommandSample")]
+#[type_name("hand::v3::CommandSample")]
 pub struct CommandSample {
     pub k: u64,
     pub t: f64,
@@ -212,7 +212,7 @@ pub const MAX_CHANNELS: usize = 24;
 // repr(C) with one u32 field: the layout of a u32 (iceoryx2's derive requires repr(C)).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::OutputState")]
+#[type_name("hand::v3::OutputState")]
 pub struct OutputState(pub u32);
 
 impl OutputState {
@@ -237,7 +237,7 @@ impl OutputState {
 /// One servo frame as the bridge wrote it to the board (the `servo` stream of docs/architecture.md §2).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::ServoSample")]
+#[type_name("hand::v3::ServoSample")]
 pub struct ServoSample {
     /// Frame index, from 0.
     pub frame: u64,

@@ -50,13 +50,13 @@ fn layouts() -> Vec<Layout> {
             t,
             joints,
             points,
+            scheduled_ns,
+            deadline_misses,
+            last_k,
             spacing,
             tf,
             z_final,
-            preview,
-            scheduled_ns,
-            deadline_misses,
-            last_k
+            preview
         }),
         layout!(StateSample {
             k,

@@ -302,7 +302,7 @@ fn a_running_set_has_room_for_four_inspection_tools_on_every_stream() {
     // The services say what the samples hold beyond their types.
     let attrs = tools[0].attributes();
     for (k, v) in [
-        ("hand.layout", "2"),
+        ("hand.layout", "3"),
         ("hand.joints", "2"),
         ("hand.period_s", "0.001"),
         (

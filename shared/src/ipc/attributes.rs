@@ -13,7 +13,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 use super::{svc_err, Bus, IpcError, Stream, Svc};
 use crate::msg::{Stamp, LAYOUT_VERSION};
 
-/// The layout version of the samples ([`LAYOUT_VERSION`], as in the type names `hand::v2::…`).
+/// The layout version of the samples ([`LAYOUT_VERSION`], as in the type names `hand::v3::…`).
 pub const ATTR_LAYOUT: &str = "hand.layout";
 /// Joints of the finger (the samples' arrays hold `MAX_JOINTS`; the first `joints` are used).
 pub const ATTR_JOINTS: &str = "hand.joints";

@@ -21,7 +21,7 @@ pub const MAX_PREVIEW: usize = 128;
 /// Part of the reference sample, so it is `repr(C)` and pointer-free.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
-#[type_name("hand::v2::RefPoint")]
+#[type_name("hand::v3::RefPoint")]
 pub struct RefPoint {
     pub q: [f64; MAX_JOINTS],
     pub qd: [f64; MAX_JOINTS],
