@@ -90,9 +90,12 @@ fn start(name: Member, args: &ProcArgs, path: &std::path::Path) -> Result<Superv
     let parent = nix::unistd::getpid();
     let mut cmd = Command::new(path);
     // SAFETY: the closure runs in the child between fork and exec and only makes
-    // async-signal-safe calls (prctl, getppid, _exit), allocating nothing.
+    // async-signal-safe calls (sched_setscheduler, sched_setaffinity, prctl, getppid, _exit),
+    // allocating nothing.
     unsafe {
         cmd.pre_exec(move || {
+            // What hand was started with, not its own [realtime.hand]: the child asks its own.
+            crate::base::own_realtime::restore_started();
             let _ = nix::sys::prctl::set_pdeathsig(Signal::SIGTERM);
             if nix::unistd::getppid() != parent {
                 // SAFETY: _exit is async-signal-safe and never returns.
@@ -113,6 +116,7 @@ fn start(name: Member, args: &ProcArgs, path: &std::path::Path) -> Result<Superv
     let reader = child.stderr.take().map(|err| {
         let tail = tail.clone();
         std::thread::spawn(move || {
+            crate::base::own_realtime::restore_started();
             for line in BufReader::new(err).lines().map_while(|l| l.ok()) {
                 eprintln!("  [{label}] {line}");
                 if let Ok(mut t) = tail.lock() {

@@ -77,3 +77,62 @@ fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
         }
     }
 }
+
+/// `[realtime.hand]` is `hand`'s own request alone: applied to `hand` while the set runs,
+/// never handed down: each child starts with the scheduling and CPUs `hand` was started with
+/// and asks only its own (here nothing).
+#[test]
+fn hand_s_own_section_stays_its_own() {
+    let cpus = shared::rt::allowed_cpus();
+    let first = cpus[0];
+    let dir = scratch("layout-hand");
+    let cfg = dir.join("hand-rt.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[finger]\npreset = \"thumb\"\n\n[reference]\nkind = \"sine\"\n\n[run]\nperiod = 0.002\nduration = 0.2\n\n[realtime.hand]\npriority = 5\ncpus = [{first}]\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let prefix = format!("layout-hand-{}", std::process::id());
+    let o = hand_output(&[
+        "sim",
+        "--mode",
+        "realtime",
+        "--wake",
+        "event",
+        "--prefix",
+        &prefix,
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{text}");
+    let own = text
+        .lines()
+        .find(|l| l.starts_with("hand: real-time:"))
+        .unwrap_or_else(|| panic!("no real-time line of hand:\n{text}"));
+    assert!(
+        own.contains(&format!("asked SCHED_FIFO 5, CPUs [{first}]")),
+        "{own}"
+    );
+    if !own.contains(&format!("running SCHED_FIFO 5 on CPUs [{first}]")) {
+        println!("hand's request was not granted here ({own}); its children not judged");
+        return;
+    }
+    let all = format!("{cpus:?}");
+    for process in ["reference-gen", "controller", "plant-sim"] {
+        let tag = format!("[{process}] {process}: real-time:");
+        let line = text
+            .lines()
+            .find(|l| l.contains(&tag))
+            .unwrap_or_else(|| panic!("no real-time line of {process}:\n{text}"));
+        assert!(
+            line.contains(&format!("nothing asked; running SCHED_OTHER on CPUs {all}")),
+            "{process} inherited hand's own request: {line}"
+        );
+    }
+}

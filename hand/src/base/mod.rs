@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod failure;
+pub mod own_realtime;
 pub mod ready;
 pub mod run_dir;
 pub mod signal;

@@ -154,6 +154,10 @@ pub fn processes_with(
     shared::ipc::set_node_timeout(Duration::from_secs_f64(cfg.peer_timeout));
     warn_of_polling(hand, cfg, plant);
     let mut recorders = open_recorders(hand, out, servo)?;
+    // The recorders' writers keep the scheduling hand started with; this thread polls them.
+    if let Some(line) = crate::base::own_realtime::apply(&cfg.source.realtime) {
+        eprintln!("{line}");
+    }
     crate::base::signal::polled()?;
     let mut common = ProcArgs::new(cfg_path);
     common.prefix = Some(cfg.prefix.clone());
@@ -184,6 +188,7 @@ pub fn processes_with(
     let memory = memory.finish();
     let (statuses, last_words) =
         stop_set(hand, &end, &mut set, &mut recorders, plant_port.as_deref());
+    crate::base::own_realtime::restore_started(); // the report at the scheduling started with
     let wall = started.elapsed().as_secs_f64();
     // A child that was killed leaves its node behind; reclaim it.
     if let Ok((node, _)) = shared::ipc::named_node("hand-cleanup") {
