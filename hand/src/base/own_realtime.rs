@@ -53,21 +53,16 @@ impl Started {
 }
 
 /// Apply `realtime.hand` (that section alone: the defaults above it are the set's) to the
-/// calling thread, and return its report line. Without the section, a thread that applied one
+/// calling thread and print its report line. Without the section, a thread that applied one
 /// for an earlier set (`hand bench loop`'s trials) returns to what `hand` started with, and
-/// nothing is reported.
-pub fn apply(rt: &RealtimeToml) -> Option<String> {
+/// nothing is printed.
+pub fn apply(rt: &RealtimeToml) {
     match &rt.hand {
         Some(req) => {
             STARTED.get_or_init(Started::now);
-            Some(shared::rt::apply("hand", req).line)
+            eprintln!("{}", shared::rt::apply("hand", req).line);
         }
-        None => {
-            if let Some(s) = STARTED.get() {
-                s.restore();
-            }
-            None
-        }
+        None => restore_started(),
     }
 }
 

@@ -155,15 +155,9 @@ pub fn processes_with(
     warn_of_polling(hand, cfg, plant);
     let mut recorders = open_recorders(hand, out, servo)?;
     // The recorders' writers keep the scheduling hand started with; this thread polls them.
-    if let Some(line) = crate::base::own_realtime::apply(&cfg.source.realtime) {
-        eprintln!("{line}");
-    }
+    crate::base::own_realtime::apply(&cfg.source.realtime);
     crate::base::signal::polled()?;
-    let mut common = ProcArgs::new(cfg_path);
-    common.prefix = Some(cfg.prefix.clone());
-    common.mode = Some(cfg.mode);
-    common.wake = Some(cfg.wake);
-    common.verbosity = VERBOSITY.load(std::sync::atomic::Ordering::Relaxed);
+    let common = common_args(cfg, cfg_path);
     let plant_port = port.filter(|_| plant == ProcessKind::ServoBridge);
     let started = Instant::now();
     let mut set =
@@ -252,6 +246,16 @@ fn stop_set(
     // What the set published on its way out (the bridge's safe frame).
     let _ = poll_all(recorders, Duration::ZERO);
     (statuses, last_words)
+}
+
+/// The arguments every member of the set is started with.
+fn common_args(cfg: &Config, cfg_path: std::path::PathBuf) -> ProcArgs {
+    let mut common = ProcArgs::new(cfg_path);
+    common.prefix = Some(cfg.prefix.clone());
+    common.mode = Some(cfg.mode);
+    common.wake = Some(cfg.wake);
+    common.verbosity = VERBOSITY.load(std::sync::atomic::Ordering::Relaxed);
+    common
 }
 
 /// A recorder per finger, each writing into its finger's directory.
