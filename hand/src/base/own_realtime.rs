@@ -52,18 +52,26 @@ impl Started {
     }
 }
 
-/// Apply `realtime.hand` (that section alone: the defaults above it are the set's) to the
-/// calling thread and print its report line. Without the section, a thread that applied one
-/// for an earlier set (`hand bench loop`'s trials) returns to what `hand` started with, and
-/// nothing is printed.
-pub fn apply(rt: &RealtimeToml) {
-    match &rt.hand {
-        Some(req) => {
-            STARTED.get_or_init(Started::now);
-            eprintln!("{}", shared::rt::apply("hand", req).line);
-        }
-        None => restore_started(),
+/// `hand`'s own request in force on the thread that applied it; dropped (on every way out),
+/// that thread returns to what `hand` was started with.
+#[must_use = "the request is undone when this is dropped"]
+pub struct Applied(());
+
+impl Drop for Applied {
+    fn drop(&mut self) {
+        restore_started();
     }
+}
+
+/// Apply `realtime.hand` (that section alone: the defaults above it are the set's) to the
+/// calling thread and print its report line; without the section nothing is applied or
+/// printed.
+pub fn apply(rt: &RealtimeToml) -> Applied {
+    if let Some(req) = &rt.hand {
+        STARTED.get_or_init(Started::now);
+        eprintln!("{}", shared::rt::apply("hand", req).line);
+    }
+    Applied(())
 }
 
 /// What `hand` was started with, for the calling thread: a child between fork and exec, or a

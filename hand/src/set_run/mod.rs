@@ -155,7 +155,7 @@ pub fn processes_with(
     warn_of_polling(hand, cfg, plant);
     let mut recorders = open_recorders(hand, out, servo)?;
     // The recorders' writers keep the scheduling hand started with; this thread polls them.
-    crate::base::own_realtime::apply(&cfg.source.realtime);
+    let own_realtime = crate::base::own_realtime::apply(&cfg.source.realtime);
     crate::base::signal::polled()?;
     let common = common_args(cfg, cfg_path);
     let plant_port = port.filter(|_| plant == ProcessKind::ServoBridge);
@@ -182,7 +182,7 @@ pub fn processes_with(
     let memory = memory.finish();
     let (statuses, last_words) =
         stop_set(hand, &end, &mut set, &mut recorders, plant_port.as_deref());
-    crate::base::own_realtime::restore_started(); // the report at the scheduling started with
+    drop(own_realtime); // the report at the scheduling hand started with
     let wall = started.elapsed().as_secs_f64();
     // A child that was killed leaves its node behind; reclaim it.
     if let Ok((node, _)) = shared::ipc::named_node("hand-cleanup") {
