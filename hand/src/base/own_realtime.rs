@@ -67,9 +67,10 @@ impl Drop for Applied {
 /// calling thread and print its report line; without the section nothing is applied or
 /// printed.
 pub fn apply(rt: &RealtimeToml) -> Applied {
-    if let Some(req) = &rt.hand {
+    if rt.hand.is_some() {
         STARTED.get_or_init(Started::now);
-        eprintln!("{}", shared::rt::apply("hand", req).line);
+        let req = rt.request(shared::config::ProcessKind::Hand);
+        eprintln!("{}", shared::rt::apply("hand", &req).line);
     }
     Applied(())
 }

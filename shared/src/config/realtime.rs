@@ -128,9 +128,13 @@ impl RealtimeToml {
 
     /// The request of one process: the defaults merged with its own section; at SCHED_FIFO
     /// with no CPUs in its own section, pinned as `layout` says (within `realtime.cpus`, or
-    /// the CPUs this process may use, which it inherited from `hand`).
+    /// the CPUs this process may use, which it inherited from `hand`). `hand`'s is its own
+    /// section alone: the defaults are the set's processes'.
     pub fn request(&self, process: ProcessKind) -> RtRequest {
         let own = self.own(process);
+        if process == ProcessKind::Hand {
+            return own.cloned().unwrap_or_default();
+        }
         let mut req = self.base().merged(own);
         let own_cpus = own.is_some_and(|o| o.cpus.is_some());
         if !own_cpus && req.priority.is_some_and(|p| p > 0) {
@@ -148,7 +152,8 @@ impl RealtimeToml {
     /// Whether `layout` chose the CPUs of `process`'s request (for the report of its set-up;
     /// asked before the request is applied, which narrows the CPUs the layout picks from).
     pub fn laid_out(&self, process: ProcessKind) -> bool {
-        self.request(process).cpus != self.base().merged(self.own(process)).cpus
+        process != ProcessKind::Hand
+            && self.request(process).cpus != self.base().merged(self.own(process)).cpus
     }
 
     /// The section of one process, if the file has one.
@@ -310,7 +315,19 @@ mod tests {
         assert_eq!(rt.request(Controller).cpus, Some(vec![4]));
         assert_eq!(rt.request(PlantSim).cpus, Some(vec![3]));
         assert!(rt.laid_out(PlantSim) && !rt.laid_out(Hand));
-        assert_eq!(rt.request(Hand).cpus, Some(vec![2, 3, 4]));
+        assert_eq!(
+            rt.request(Hand),
+            RtRequest::default(),
+            "hand: its own section alone"
+        );
+        rt.hand = Some(RtRequest {
+            priority: Some(5),
+            ..RtRequest::default()
+        });
+        assert_eq!(
+            (rt.request(Hand).priority, rt.request(Hand).cpus),
+            (Some(5), None)
+        );
         rt.plant_sim = Some(RtRequest {
             cpus: Some(vec![2]),
             ..RtRequest::default()
