@@ -226,8 +226,11 @@ fn publish_all(
 /// Realtime with a polling wake-up: once the period's references are out, keep the core (in
 /// yields) until every finger's next state is in, the period's chain done, or `until_ns`, and
 /// only then sleep: on a machine with fewer cores than processes the controller or the plant
-/// may be waiting for this core.
+/// may be waiting for this core. It yields first: the period's states cannot be in yet when its
+/// references have just left, and a poll of every finger's states before the first yield would
+/// only delay the controller that may be waiting for this core.
 fn hand_over(fingers: &mut [FingerPorts], k: u64, until_ns: u64) -> Result<(), ProcError> {
+    std::thread::yield_now();
     yield_until(
         || {
             let mut done = true;
