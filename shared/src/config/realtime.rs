@@ -6,17 +6,19 @@ use serde::{Deserialize, Serialize};
 use super::problems::Problems;
 use crate::rt::RtRequest;
 
-/// Real-time setup: defaults for every process, and per-process overrides.
+/// Real-time setup: defaults for the set's processes, and per-process sections (`hand`'s
+/// is its own request alone).
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RealtimeToml {
-    /// SCHED_FIFO priority 1..=99 for every process (absent or 0: normal scheduling).
+    /// SCHED_FIFO priority 1..=99 for every process of the set (absent or 0: normal
+    /// scheduling); `hand`'s own is `hand`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub priority: Option<u8>,
-    /// CPUs every process is pinned to.
+    /// CPUs every process of the set is pinned to (not `hand`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cpus: Option<Vec<usize>>,
-    /// `mlockall` in every process.
+    /// `mlockall` in every process of the set (not `hand`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lock_memory: Option<bool>,
     /// Where the processes at SCHED_FIFO that name no CPUs of their own run: `split`
@@ -31,6 +33,8 @@ pub struct RealtimeToml {
     pub plant_sim: Option<RtRequest>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub servo_bridge: Option<RtRequest>,
+    /// `hand`'s own request (its section alone), on the thread polling the recorders while a
+    /// set runs; never handed down to the set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand: Option<RtRequest>,
 }
