@@ -4,14 +4,45 @@
 
 use hand_tests::{hand_output, scratch};
 
+/// A realtime `hand sim` of `cfg` (event wake-up, its own prefix, output in `dir/name`): whether
+/// it succeeded, and what it printed (standard output, then standard error).
+fn realtime_sim(dir: &std::path::Path, name: &str, cfg: &std::path::Path) -> (bool, String) {
+    let out = dir.join(name);
+    let prefix = format!("layout-{name}-{}", std::process::id());
+    let o = hand_output(&[
+        "sim",
+        "--mode",
+        "realtime",
+        "--wake",
+        "event",
+        "--prefix",
+        &prefix,
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.success(), text)
+}
+
+/// The real-time line of `[process]` in a set's output.
+fn real_time_line<'a>(output: &'a str, process: &str) -> &'a str {
+    let tag = format!("[{process}] {process}: real-time:");
+    output
+        .lines()
+        .find(|l| l.contains(&tag))
+        .unwrap_or_else(|| panic!("no real-time line of {process}:\n{output}"))
+}
+
 /// The CPUs the `[process]` line of a set's output says it runs on, and whether it says the
 /// layout chose them.
 fn placed(output: &str, process: &str) -> (String, bool) {
-    let tag = format!("[{process}] {process}: real-time:");
-    let line = output
-        .lines()
-        .find(|l| l.contains(&tag))
-        .unwrap_or_else(|| panic!("no real-time line of {process}:\n{output}"));
+    let line = real_time_line(output, process);
     let cpus = line
         .split(" on CPUs ")
         .nth(1)
@@ -40,27 +71,8 @@ fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
     for (layout, extra) in [("split", ""), ("free", "layout = \"free\"\n")] {
         let cfg = dir.join(format!("{layout}.toml"));
         std::fs::write(&cfg, format!("{text}\n[realtime]\npriority = 10\n{extra}")).unwrap();
-        let out = dir.join(layout);
-        let prefix = format!("layout-{layout}-{}", std::process::id());
-        let o = hand_output(&[
-            "sim",
-            "--mode",
-            "realtime",
-            "--wake",
-            "event",
-            "--prefix",
-            &prefix,
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{layout}");
-        let text = format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        );
+        let (ok, text) = realtime_sim(&dir, layout, &cfg);
+        assert!(ok, "{layout}");
         let all = format!("{cpus:?}");
         let (chain, plant) = (format!("[{chain}]"), format!("[{plant}]"));
         let want = |cpus: &str, laid_out| (cpus.to_string(), laid_out);
@@ -94,23 +106,8 @@ fn hand_s_own_section_stays_its_own() {
         ),
     )
     .unwrap();
-    let out = dir.join("run");
-    let prefix = format!("layout-hand-{}", std::process::id());
-    let o = hand_output(&[
-        "sim",
-        "--mode",
-        "realtime",
-        "--wake",
-        "event",
-        "--prefix",
-        &prefix,
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let text = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(o.status.success(), "{text}");
+    let (ok, text) = realtime_sim(&dir, "hand", &cfg);
+    assert!(ok, "{text}");
     let own = text
         .lines()
         .find(|l| l.starts_with("hand: real-time:"))
@@ -125,11 +122,7 @@ fn hand_s_own_section_stays_its_own() {
     }
     let all = format!("{cpus:?}");
     for process in ["reference-gen", "controller", "plant-sim"] {
-        let tag = format!("[{process}] {process}: real-time:");
-        let line = text
-            .lines()
-            .find(|l| l.contains(&tag))
-            .unwrap_or_else(|| panic!("no real-time line of {process}:\n{text}"));
+        let line = real_time_line(&text, process);
         assert!(
             line.contains(&format!("nothing asked; running SCHED_OTHER on CPUs {all}")),
             "{process} inherited hand's own request: {line}"
