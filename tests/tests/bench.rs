@@ -167,6 +167,10 @@ fn bench_loop_reports_the_stage_table() {
         err.contains("real-time:"),
         "each process reports its real-time setup: {err}"
     );
+    assert!(
+        out.contains("steal [ms]"),
+        "the table has the host's steal: {out}"
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_bench_meta(&v, "loop");
@@ -179,6 +183,9 @@ fn bench_loop_reports_the_stage_table() {
     assert_eq!(schedules, ["measured", "predicted"]);
     for t in trials {
         assert_eq!(t["rate_hz"], 1000.0);
+        // The host's steal over the run: counted on Linux, never negative.
+        let steal = t["host_steal_ms"].as_f64();
+        assert!(steal.is_some_and(|ms| ms >= 0.0), "{}", t["host_steal_ms"]);
         let latency = t["report"]["latency"].as_array().unwrap();
         assert!(latency.len() >= 7);
         // The controller's span less its step, period by period: never above the span.

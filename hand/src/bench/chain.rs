@@ -106,6 +106,9 @@ pub struct Trial {
     pub passed: bool,
     pub deadline_misses: u64,
     pub lost: u64,
+    /// CPU time the hypervisor took from the machine during the run, every CPU summed
+    /// (/proc/stat's steal, in ticks of 10 ms); None where the kernel does not count it.
+    pub host_steal_ms: Option<f64>,
     /// The (first) finger's report.
     pub report: Report,
     /// Every finger's report, for a hand of several.
@@ -202,7 +205,9 @@ fn trial(
     let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
     let gateway = beside::start(set.gateway, &args.prefix, args.gateway_rate)
         .map_err(crate::base::failure::runtime)?;
+    let steal = machine::Steal::now();
     let report = run_set(&hand, &cfg, args, &out, lock, plant);
+    let host_steal_ms = steal.zip(machine::Steal::now()).map(|(a, b)| b.ms_since(a));
     let gateway_done = match gateway {
         Some(g) => Some(g.stop().map_err(crate::base::failure::runtime)?),
         None => None,
@@ -235,6 +240,7 @@ fn trial(
         passed: misses == 0 && lost == 0 && missing == 0,
         deadline_misses: misses,
         lost,
+        host_steal_ms,
         report,
         fingers,
     })
