@@ -327,6 +327,10 @@ fn soak_reports_the_memory_of_every_process_and_the_losses() {
         soak["samples_lost"].is_u64() && soak["deadline_misses"].is_u64(),
         "{soak}"
     );
+    assert!(
+        soak["host_steal_ms"].as_f64().is_some_and(|ms| ms >= 0.0),
+        "{soak}"
+    );
     assert_eq!(soak["duration_s"], 2.0);
     // A length that is not a whole number of periods is refused before anything starts.
     let o = Command::new(bin("hand"))

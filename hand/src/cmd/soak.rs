@@ -57,12 +57,15 @@ pub struct SoakReport {
     pub deadline_misses: u64,
     pub missing_periods: usize,
     pub wall_time_s: f64,
+    /// CPU time the hypervisor took from the machine during the run, every CPU summed
+    /// (/proc/stat's steal, in ticks of 10 ms); None where the kernel does not count it.
+    pub host_steal_ms: Option<f64>,
 }
 
 impl SoakReport {
     /// From the run's `summary.json` files (one per finger of a hand; written however the run
     /// ended): the streams of every finger summed, the set's memory, the fewest periods.
-    fn of(summaries: &[serde_json::Value], duration: f64) -> Self {
+    fn of(summaries: &[serde_json::Value], duration: f64, host_steal_ms: Option<f64>) -> Self {
         let streams: Vec<serde_json::Value> = summaries
             .iter()
             .flat_map(|s| s["streams"].as_array().cloned().unwrap_or_default())
@@ -81,6 +84,7 @@ impl SoakReport {
             deadline_misses: sum("deadline_misses"),
             missing_periods: each("missing_periods").sum::<u64>() as usize,
             wall_time_s: first["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+            host_steal_ms,
         }
     }
 
@@ -104,6 +108,9 @@ impl SoakReport {
             self.deadline_misses,
             self.missing_periods
         );
+        if let Some(ms) = self.host_steal_ms {
+            println!("  the host's steal over the run {ms:.0} ms (every CPU; 0 on bare metal)");
+        }
     }
 }
 
@@ -152,12 +159,16 @@ pub fn soak(args: SoakArgs) -> Result<(), Failure> {
     crate::base::run_dir::create(&out)?;
     let meta = crate::meta::Meta::now(cfg, "realtime");
     // The soak's figures also when the run ended badly (summary.json is written either way).
+    let steal = crate::machine::Steal::now();
     let run = crate::set_run::processes(&hand, &out, &lock);
+    let steal = steal
+        .zip(crate::machine::Steal::now())
+        .map(|(a, b)| b.ms_since(a));
     let summaries = summaries(&hand, &out);
     if summaries.is_empty() {
         return run.map(|_| ());
     }
-    let soak = SoakReport::of(&summaries, cfg.duration);
+    let soak = SoakReport::of(&summaries, cfg.duration, steal);
     soak.print();
     let path = out.join("soak.json");
     let file = SoakFile { meta, soak: &soak };
