@@ -14,6 +14,8 @@ use shared::config::Wake;
 use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
 
 mod rows;
+#[cfg(test)]
+mod tests;
 mod trust;
 pub use rows::*;
 
@@ -46,6 +48,10 @@ pub struct Recorder {
     /// States whose reference had not been taken yet (the period answered, published_ns):
     /// a poll may take a period's state and only its next poll the reference.
     early_states: [(u64, u64); EARLY_RING],
+    /// States whose command had not been taken yet (the command's seq, its receipt at the
+    /// plant): a poll takes the commands, then the states, and a period's command may be
+    /// published between the two.
+    early_receipts: [(u64, u64); EARLY_RING],
     last_ref: Option<RefRow>,
     last_state: Option<StateRow>,
     last_cmd: Option<CmdRow>,
@@ -197,6 +203,7 @@ impl Recorder {
             cmd_published: Box::new([(u64::MAX, 0); PUBLISHED_RING]),
             ref_deadlines: Box::new([(u64::MAX, 0); PUBLISHED_RING]),
             early_states: [(u64::MAX, 0); EARLY_RING],
+            early_receipts: [(u64::MAX, 0); EARLY_RING],
             last_ref: None,
             last_state: None,
             last_cmd: None,
@@ -271,6 +278,11 @@ impl Recorder {
     fn on_cmd(&mut self, row: CmdRow) {
         let (c, stamp, st) = (&row.c, &row.stamp, &mut self.stages);
         self.cmd_published[stamp.seq as usize % PUBLISHED_RING] = (stamp.seq, stamp.published_ns);
+        let early = &mut self.early_receipts[stamp.seq as usize % EARLY_RING];
+        if early.0 == stamp.seq {
+            st[stage::COMMAND_TO_PLANT].record(stamp.published_ns, early.1);
+            *early = (u64::MAX, 0);
+        }
         st[stage::REF_TO_CONTROLLER].record(c.origin_ns, c.received_ns);
         st[stage::CONTROLLER_STEP].record_ns(c.solve_ns);
         st[stage::CONTROLLER_TOTAL].record(c.received_ns, stamp.published_ns);
@@ -293,6 +305,9 @@ impl Recorder {
             let (seq, p) = self.cmd_published[s.command_seq as usize % PUBLISHED_RING];
             if seq == s.command_seq {
                 st[stage::COMMAND_TO_PLANT].record(p, s.command_received_ns);
+            } else {
+                self.early_receipts[s.command_seq as usize % EARLY_RING] =
+                    (s.command_seq, s.command_received_ns);
             }
             st[stage::PLANT].record(s.command_received_ns, stamp.published_ns);
             st[stage::END_TO_END].record(s.origin_ns, stamp.published_ns);
