@@ -88,6 +88,8 @@ fn bench_ipc_measures_every_transport_and_wake_up() {
         &["bench", "ipc", "--wake", "sometimes"][..],
         &["bench", "loop", "--priority", "200", "--duration", "0.1"][..],
         &["bench", "loop", "--rate", "1e9", "--duration", "0.1"][..],
+        &["bench", "loop", "--rounds", "0", "--duration", "0.1"][..],
+        &["bench", "loop", "--rounds", "2", "--find-max-rate"][..],
     ] {
         let o = hand(bad);
         assert_eq!(
@@ -147,6 +149,8 @@ fn bench_loop_reports_the_stage_table() {
             &format!("bl-{}", std::process::id()),
             "--schedule",
             "measured,predicted",
+            "--rounds",
+            "2",
         ],
     );
     let out = String::from_utf8_lossy(&o.stdout);
@@ -180,7 +184,16 @@ fn bench_loop_reports_the_stage_table() {
         .iter()
         .map(|t| t["schedule"].as_str().unwrap())
         .collect();
-    assert_eq!(schedules, ["measured", "predicted"]);
+    // Round 1 of each schedule, then round 2.
+    assert_eq!(
+        schedules,
+        ["measured", "predicted", "measured", "predicted"]
+    );
+    let rounds: Vec<u64> = trials
+        .iter()
+        .map(|t| t["round"].as_u64().unwrap())
+        .collect();
+    assert_eq!(rounds, [1, 1, 2, 2]);
     for t in trials {
         assert_eq!(t["rate_hz"], 1000.0);
         // The host's steal over the run: counted on Linux, never negative.
@@ -209,9 +222,45 @@ fn bench_loop_reports_the_stage_table() {
     let used = trials[1]["report"]["ahead_used"].as_u64().unwrap();
     let again = trials[1]["report"]["recomputed"].as_u64().unwrap();
     assert!(used > 0 && used + again <= 1001, "{}", trials[1]["report"]);
-    // Trials are named by what differs from the defaults: `-measured`, not the predicted one.
-    assert!(dir.join("runs/1000hz-event/summary.json").exists());
-    assert!(dir.join("runs/1000hz-event-measured/summary.json").exists());
+    // Trials are named by what differs from the defaults: `-measured`, not the predicted one;
+    // with rounds, each round's run has its own directory.
+    for run in ["1000hz-event", "1000hz-event-measured"] {
+        for round in [1, 2] {
+            let d = dir.join(format!("runs/{run}-round{round}"));
+            assert!(d.join("summary.json").exists(), "{} missing", d.display());
+        }
+    }
+    // Each setting over its two rounds: the median among the rounds' figures, the sums.
+    let over = v["over_rounds"].as_array().unwrap();
+    let names: Vec<&str> = over
+        .iter()
+        .map(|r| r["setting"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["1000hz-event-measured", "1000hz-event"]);
+    for (i, r) in over.iter().enumerate() {
+        assert_eq!(
+            (r["rounds"].as_u64(), r["finger"].as_str()),
+            (Some(2), Some("thumb"))
+        );
+        let of = |t: &serde_json::Value, q: &str| {
+            let l = t["report"]["latency"].as_array().unwrap();
+            let e2e = l.iter().find(|s| s["stage"] == "end to end").unwrap();
+            e2e[q].as_f64().unwrap()
+        };
+        let (a, b) = (of(&trials[i], "p50_us"), of(&trials[i + 2], "p50_us"));
+        let p50 = &r["p50_us"];
+        assert_eq!(p50["median"].as_f64(), Some((a + b) / 2.0), "{r}");
+        assert_eq!(
+            (p50["min"].as_f64(), p50["max"].as_f64()),
+            (Some(a.min(b)), Some(a.max(b)))
+        );
+        let misses = |t: &serde_json::Value| t["deadline_misses"].as_u64().unwrap();
+        assert_eq!(
+            r["deadline_misses"].as_u64(),
+            Some(misses(&trials[i]) + misses(&trials[i + 2]))
+        );
+    }
+    assert!(out.contains("over the rounds"), "{out}");
 }
 
 #[test]

@@ -70,6 +70,12 @@ pub struct LoopArgs {
     /// adds the bridge's serial write to the table.
     #[arg(long)]
     pub emulated_board: bool,
+    /// Run every setting this many times, in turn (round 1 of each, then round 2, …), so a
+    /// machine whose pace drifts weighs on each alike; with more than one, a table of each
+    /// setting's medians over the rounds follows. 1 to 100.
+    #[arg(long, default_value_t = 1, conflicts_with = "find_max_rate",
+          value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub rounds: u32,
     /// Service prefix.
     #[arg(long, default_value = "hand-bench")]
     pub prefix: String,
@@ -87,6 +93,10 @@ pub struct LoopArgs {
 
 #[derive(Debug, Serialize)]
 pub struct Trial {
+    /// The setting as named in the run directories: `<rate>hz-<wake-up>[-measured]…`.
+    pub setting: String,
+    /// Which of `--rounds` (from 1).
+    pub round: u32,
     pub rate_hz: f64,
     pub wake: String,
     pub schedule: String,
@@ -126,6 +136,9 @@ pub struct LoopReport {
     pub trials: Vec<Trial>,
     /// Highest passing rate found per wake-up strategy (with `--find-max-rate`).
     pub max_rates: Vec<MaxRate>,
+    /// Each setting and finger over the rounds (with `--rounds` above 1).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub over_rounds: Vec<super::rounds::OverRounds>,
 }
 
 #[derive(Debug, Serialize)]
@@ -183,7 +196,7 @@ fn trial(
     lock: &crate::prefix_lock::PrefixLock,
     dir: &std::path::Path,
     rate: f64,
-    set: Setting,
+    (set, round): (Setting, u32),
 ) -> Result<Trial, Failure> {
     let hand = configure(base, args, rate, set).map_err(crate::base::failure::usage)?;
     let cfg = hand.fingers[0].clone();
@@ -202,7 +215,11 @@ fn trial(
         set.layout.name(),
         set.gateway.name()
     );
-    let out = dir.join(format!("{}hz-{}", rate.round(), set.name()));
+    let setting = format!("{}hz-{}", rate.round(), set.name());
+    let out = match args.rounds {
+        1 => dir.join(&setting),
+        _ => dir.join(format!("{setting}-round{round}")),
+    };
     let gateway = beside::start(set.gateway, &args.prefix, args.gateway_rate)
         .map_err(crate::base::failure::runtime)?;
     let steal = machine::Steal::now();
@@ -228,6 +245,8 @@ fn trial(
         fingers.clear();
     }
     Ok(Trial {
+        setting,
+        round,
         rate_hz: rate,
         wake: set.wake.name().to_string(),
         schedule: set.schedule.name().to_string(),
@@ -293,11 +312,12 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
     resolved(&mut meta, &settings, &base, args);
     let mut trials = Vec::new();
     let mut max_rates = Vec::new();
-    for set in settings {
+    let rounds = (1..=args.rounds).flat_map(|r| settings.iter().map(move |&s| (s, r)));
+    for (set, round) in rounds {
         if crate::base::signal::interrupted() {
             break;
         }
-        let found = search(&base, args, &lock, &dir, set, &mut trials)?;
+        let found = search(&base, args, &lock, &dir, (set, round), &mut trials)?;
         if args.find_max_rate {
             max_rates.push(MaxRate {
                 wake: set.wake.name().to_string(),
@@ -311,6 +331,11 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
         }
     }
     super::loop_table::print_trials(args, &trials, &max_rates);
+    let over_rounds = match args.rounds {
+        1 => Vec::new(),
+        _ => super::rounds::over_rounds(&trials),
+    };
+    super::rounds::print(&over_rounds);
     Ok(LoopReport {
         meta,
         machine,
@@ -321,6 +346,7 @@ pub fn run(args: &LoopArgs) -> Result<LoopReport, Failure> {
         },
         trials,
         max_rates,
+        over_rounds,
     })
 }
 
@@ -330,18 +356,18 @@ fn search(
     args: &LoopArgs,
     lock: &crate::prefix_lock::PrefixLock,
     dir: &std::path::Path,
-    set: Setting,
+    (set, round): (Setting, u32),
     trials: &mut Vec<Trial>,
 ) -> Result<Option<f64>, Failure> {
     let mut max_rate = None;
     if !args.find_max_rate {
-        trials.push(trial(base, args, lock, dir, args.rate, set)?);
+        trials.push(trial(base, args, lock, dir, args.rate, (set, round))?);
     } else {
         let mut lo: Option<f64> = None;
         let mut hi: Option<f64> = None;
         let mut rate = args.rate;
         while hi.is_none() && rate <= 100_000.0 && !crate::base::signal::interrupted() {
-            let t = trial(base, args, lock, dir, rate, set)?;
+            let t = trial(base, args, lock, dir, rate, (set, round))?;
             if t.passed {
                 lo = Some(rate);
                 rate *= 2.0;
@@ -359,7 +385,7 @@ fn search(
                 if mid <= l || mid >= h {
                     break;
                 }
-                let t = trial(base, args, lock, dir, mid, set)?;
+                let t = trial(base, args, lock, dir, mid, (set, round))?;
                 if t.passed {
                     l = mid;
                 } else {

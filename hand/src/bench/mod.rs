@@ -7,6 +7,7 @@ pub mod ipc;
 mod loop_table;
 pub mod peer;
 pub mod period;
+pub mod rounds;
 pub mod scale;
 mod setting;
 pub mod step;
