@@ -259,6 +259,9 @@ fn bench_loop_reports_the_stage_table() {
             r["deadline_misses"].as_u64(),
             Some(misses(&trials[i]) + misses(&trials[i + 2]))
         );
+        let steal = |t: &serde_json::Value| t["host_steal_ms"].as_f64().unwrap();
+        let sum = steal(&trials[i]) + steal(&trials[i + 2]);
+        assert_eq!(r["host_steal_ms"].as_f64(), Some(sum), "{r}");
     }
     assert!(out.contains("over the rounds"), "{out}");
 }

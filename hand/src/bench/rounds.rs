@@ -17,6 +17,8 @@ pub struct OverRounds {
     pub passed: usize,
     pub deadline_misses: u64,
     pub lost: u64,
+    /// The host's steal over the rounds' runs, summed (None where it is not counted).
+    pub host_steal_ms: Option<f64>,
     /// End to end over the rounds: the median, smallest and largest of the rounds' p50.
     pub p50_us: Spread,
     /// The same of the rounds' p99.
@@ -84,6 +86,7 @@ pub(super) fn over_rounds(trials: &[Trial]) -> Vec<OverRounds> {
                         passed: 0,
                         deadline_misses: 0,
                         lost: 0,
+                        host_steal_ms: Some(0.0),
                         p50_us: Spread::of(&[]),
                         p99_us: Spread::of(&[]),
                     };
@@ -100,6 +103,7 @@ pub(super) fn over_rounds(trials: &[Trial]) -> Vec<OverRounds> {
             row.passed += t.passed as usize;
             row.deadline_misses += misses;
             row.lost += lost;
+            row.host_steal_ms = row.host_steal_ms.zip(t.host_steal_ms).map(|(a, b)| a + b);
         }
     }
     rows.into_iter()
@@ -117,16 +121,18 @@ pub(super) fn print(rows: &[OverRounds]) {
         return;
     }
     println!("over the rounds: end to end median [smallest – largest] of the rounds' figure [µs]");
-    println!("setting                        finger  passed  deadline misses  lost  p50                      p99");
+    println!("setting                        finger  passed  deadline misses  lost  steal [ms]  p50                      p99");
     let spread = |s: &Spread| format!("{:.1} [{:.1} – {:.1}]", s.median, s.min, s.max);
     for r in rows {
         println!(
-            "{:<29}  {:>6}  {:>6}  {:>15}  {:>4}  {:<23}  {}",
+            "{:<29}  {:>6}  {:>6}  {:>15}  {:>4}  {:>10}  {:<23}  {}",
             r.setting,
             r.finger,
             format!("{}/{}", r.passed, r.rounds),
             r.deadline_misses,
             r.lost,
+            r.host_steal_ms
+                .map_or("—".to_string(), |ms| format!("{ms:.0}")),
             spread(&r.p50_us),
             spread(&r.p99_us)
         );
