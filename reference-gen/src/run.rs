@@ -174,7 +174,8 @@ fn publish_all(
     stop: &AtomicBool,
 ) -> Result<Option<u64>, ProcError> {
     let period_ns = (cfg.period * 1e9).round() as u64;
-    let start_ns = monotonic_ns() + period_ns;
+    // Placed against the kernel's tick, which then falls while the period's chain sleeps.
+    let start_ns = shared::clock::first_deadline(monotonic_ns(), period_ns);
     let mut misses = 0u64;
     let last_k = fingers.first().map_or(0, |f| f.gen.last_k());
     for k in 0..=last_k {

@@ -286,6 +286,16 @@ fn realtime_reports_losses_and_misses() {
         .map(|st| st["stage"].as_str().unwrap())
         .collect();
     assert!(stages.contains(&"end to end"), "{stages:?}");
+    // Every deadline a quarter period before a whole millisecond, where the kernel's ticks
+    // fall (docs/architecture.md §3, "Deadlines against the tick").
+    let refs = std::fs::read_to_string(out.join("reference.csv")).unwrap();
+    let mut rows = refs.lines();
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    let col = header.iter().position(|c| *c == "scheduled_ns").unwrap();
+    let phases: std::collections::BTreeSet<u64> = rows
+        .map(|l| l.split(',').nth(col).unwrap().parse::<u64>().unwrap() % 1_000_000)
+        .collect();
+    assert_eq!(phases.into_iter().collect::<Vec<_>>(), [750_000]);
     no_stale_resources(&p);
 }
 
