@@ -67,36 +67,35 @@ fn figures(r: &Report) -> (f64, f64, u64, u64) {
 
 /// Every setting and finger of `trials` in the order first run, over its rounds.
 pub(super) fn over_rounds(trials: &[Trial]) -> Vec<OverRounds> {
-    let mut keys: Vec<(String, String)> = Vec::new();
-    let mut rows: Vec<(Vec<f64>, Vec<f64>, OverRounds)> = Vec::new();
+    // Each row with the rounds' p50 and p99, taken into its spreads at the end.
+    let mut rows: Vec<(OverRounds, Vec<f64>, Vec<f64>)> = Vec::new();
     for t in trials {
         let reports: Vec<&Report> = match t.fingers.is_empty() {
             true => vec![&t.report],
             false => t.fingers.iter().collect(),
         };
         for r in reports {
-            let key = (t.setting.clone(), r.summary.finger.clone());
-            let i = match keys.iter().position(|k| *k == key) {
-                Some(i) => i,
-                None => {
-                    let row = OverRounds {
-                        setting: key.0.clone(),
-                        finger: key.1.clone(),
-                        rounds: 0,
-                        passed: 0,
-                        deadline_misses: 0,
-                        lost: 0,
-                        host_steal_ms: Some(0.0),
-                        p50_us: Spread::of(&[]),
-                        p99_us: Spread::of(&[]),
-                    };
-                    keys.push(key);
-                    rows.push((Vec::new(), Vec::new(), row));
-                    rows.len() - 1
-                }
-            };
+            let finger = &r.summary.finger;
+            let at = rows
+                .iter()
+                .position(|(o, _, _)| o.setting == t.setting && o.finger == *finger);
+            let i = at.unwrap_or_else(|| {
+                let row = OverRounds {
+                    setting: t.setting.clone(),
+                    finger: finger.clone(),
+                    rounds: 0,
+                    passed: 0,
+                    deadline_misses: 0,
+                    lost: 0,
+                    host_steal_ms: Some(0.0),
+                    p50_us: Spread::of(&[]),
+                    p99_us: Spread::of(&[]),
+                };
+                rows.push((row, Vec::new(), Vec::new()));
+                rows.len() - 1
+            });
             let (p50, p99, misses, lost) = figures(r);
-            let (p50s, p99s, row) = &mut rows[i];
+            let (row, p50s, p99s) = &mut rows[i];
             p50s.push(p50);
             p99s.push(p99);
             row.rounds += 1;
@@ -107,7 +106,7 @@ pub(super) fn over_rounds(trials: &[Trial]) -> Vec<OverRounds> {
         }
     }
     rows.into_iter()
-        .map(|(p50s, p99s, mut row)| {
+        .map(|(mut row, p50s, p99s)| {
             row.p50_us = Spread::of(&p50s);
             row.p99_us = Spread::of(&p99s);
             row
