@@ -129,11 +129,18 @@ pub(crate) struct Answer {
     pub(crate) misses: u64,
 }
 
-pub(crate) fn publish(ports: &mut Ports, a: &Answer, out: &Stepped) -> Result<(), ProcError> {
+/// Publish the command `out` answering `a`, or with `hold` write it and keep it for
+/// [`release`]: a command answered before its period's deadline leaves at the deadline.
+pub(crate) fn publish(
+    ports: &mut Ports,
+    a: &Answer,
+    out: &Stepped,
+    hold: bool,
+) -> Result<(), ProcError> {
     let (rlost, slost) = (ports.references.lost, ports.states.lost);
     let (rrej, srej) = ports.rejected();
     let diag = &out.diagnostics;
-    ports.commands.publish(|c| {
+    let fill = |c: &mut shared::msg::CommandSample| {
         c.k = a.k;
         c.t = a.t;
         c.joints = a.joints;
@@ -153,7 +160,18 @@ pub(crate) fn publish(ports: &mut Ports, a: &Answer, out: &Stepped) -> Result<()
         c.states_lost = slost;
         c.references_rejected = rrej;
         c.states_rejected = srej;
-    })?;
+    };
+    if hold {
+        ports.commands.write_staged(fill)?;
+    } else {
+        ports.commands.publish(fill)?;
+    }
+    Ok(())
+}
+
+/// Send the command [`publish`] held, if one waits.
+pub(crate) fn release(ports: &mut Ports) -> Result<(), ProcError> {
+    ports.commands.send_staged()?;
     Ok(())
 }
 

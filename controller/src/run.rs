@@ -17,7 +17,7 @@ use shared::process::{
     linger, setup, setup_hand, stopped, Absence, LoopGuard, ProcArgs, ProcError, ProcessKind,
 };
 
-use crate::ports::{note_failure, open_ports, publish, Answer, Known, Ports};
+use crate::ports::{self, note_failure, open_ports, publish, Answer, Known, Ports};
 use crate::Controller;
 
 /// One finger of the loop: its controller, its ports and what it knows.
@@ -31,6 +31,8 @@ struct Finger {
     answered: Option<u64>,
     /// It answered its last period.
     done: bool,
+    /// Its command of the open period waits for the period's deadline (`ipc.lead`).
+    held: bool,
     /// The answered reference, the state and the torques its next period is planned from once
     /// the period is answered ([`close`]).
     pending: Option<Pending>,
@@ -80,6 +82,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             known: None,
             answered: None,
             done: false,
+            held: false,
             pending: None,
         });
     }
@@ -191,15 +194,22 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
             // next references come as soon as the last finger's command is out, even to a
             // finger earlier in this sweep): its gains are computed first.
             if period.overtaken_by(sample.payload().k) {
-                close(fingers, &mut period, &mut waker, period_ns);
+                close(fingers, &mut period, &mut waker, period_ns)?;
             }
+            // Behind commands still held: in finger order at the deadline, not ahead of them.
+            let behind = fingers.iter().any(|g| g.held);
             let f = &mut fingers[i];
-            let Some((k, scheduled_ns)) = answer(f, sample, &mut waker, period_ns, stop)? else {
+            let Some((k, scheduled_ns)) = answer(f, sample, (&mut waker, behind), period_ns, stop)?
+            else {
                 return Ok(false);
             };
             period.note(k, scheduled_ns);
+            // Past the deadline: what is held leaves now, before the next finger's step.
+            if period.open && monotonic_ns() >= period.scheduled_ns {
+                release(fingers, period.scheduled_ns)?;
+            }
             if answered(fingers, &period, period_ns) {
-                close(fingers, &mut period, &mut waker, period_ns);
+                close(fingers, &mut period, &mut waker, period_ns)?;
             }
         }
         if fingers.iter().all(|f| f.done) {
@@ -209,9 +219,14 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
             absence.back();
         }
         if answered(fingers, &period, period_ns) {
-            close(fingers, &mut period, &mut waker, period_ns);
+            close(fingers, &mut period, &mut waker, period_ns)?;
         }
         if !came {
+            // A finger still to answer does not hold back the others' commands past the
+            // deadline.
+            if period.open && monotonic_ns() >= period.scheduled_ns {
+                release(fingers, period.scheduled_ns)?;
+            }
             // Wait on a finger whose reference is still to come this period.
             let Some(next) = fingers
                 .iter()
@@ -247,13 +262,20 @@ fn answered(fingers: &[Finger], period: &Period, period_ns: u64) -> bool {
 /// or bridge answering the commands) are done with the machine. On a box with fewer cores than
 /// processes, planning or solving right after the commands would delay them. The next
 /// commands' samples are loaned then too, when the plant is done reading this one's.
-fn close(fingers: &mut [Finger], period: &mut Period, waker: &mut Waker, period_ns: u64) {
+fn close(
+    fingers: &mut [Finger],
+    period: &mut Period,
+    waker: &mut Waker,
+    period_ns: u64,
+) -> Result<(), ProcError> {
+    release(fingers, period.scheduled_ns)?;
     period.open = false;
     if period.scheduled_ns != 0 {
-        waker.expect(period.scheduled_ns + period_ns);
+        let lead = fingers.first().map_or(0, |f| f.cfg.lead_ns);
+        waker.expect((period.scheduled_ns + period_ns).saturating_sub(lead));
     }
     if !fingers.iter().any(|f| f.pending.is_some()) {
-        return;
+        return Ok(());
     }
     if period.scheduled_ns != 0 {
         shared::clock::sleep_until(period.scheduled_ns + period_ns / 2);
@@ -263,16 +285,33 @@ fn close(fingers: &mut [Finger], period: &mut Period, waker: &mut Waker, period_
         f.controller.solve_ahead();
         f.ports.commands.loan_ahead();
     }
+    Ok(())
+}
+
+/// Send the commands held for the period's deadline (`ipc.lead`) at it: polled to, without
+/// giving up the core, at most the lead (a quarter period) from when the last was answered.
+fn release(fingers: &mut [Finger], deadline_ns: u64) -> Result<(), ProcError> {
+    if !fingers.iter().any(|f| f.held) {
+        return Ok(());
+    }
+    while monotonic_ns() < deadline_ns {
+        std::hint::spin_loop();
+    }
+    for f in fingers.iter_mut().filter(|f| f.held) {
+        f.held = false;
+        ports::release(&mut f.ports)?;
+    }
+    Ok(())
 }
 
 /// Finger `f`'s answer to `sample`: one step at its newest state (in lockstep, the state of
 /// the same period, waited for), published, and what the next period is planned from kept for
-/// the period's close (`predicted`). The period and its deadline, or None when stopped while
-/// waiting.
+/// the period's close (`predicted`); held for the deadline when answered before it or
+/// `behind` held commands. The period and its deadline, or None when stopped while waiting.
 fn answer(
     f: &mut Finger,
     sample: Received<ReferenceSample>,
-    waker: &mut Waker,
+    (waker, behind): (&mut Waker, bool),
     period_ns: u64,
     stop: &AtomicBool,
 ) -> Result<Option<(u64, u64)>, ProcError> {
@@ -314,7 +353,10 @@ fn answer(
         received_ns,
         misses: f.tally.misses,
     };
-    publish(&mut f.ports, &a, &out)?;
+    // Answered before the deadline (the reference came `ipc.lead` ahead), or behind commands
+    // that are: held until it.
+    f.held = f.cfg.mode == Mode::Realtime && (behind || monotonic_ns() < scheduled_ns);
+    publish(&mut f.ports, &a, &out, f.held)?;
     if !f.controller.computes_ahead() {
         return Ok(Some((k, scheduled_ns)));
     }

@@ -27,8 +27,14 @@ struct Sim<'a> {
 }
 
 /// Every finger's simulation in one loop until each has simulated its last period (then
-/// linger) or `stop` is set; the first finger's error, if any.
-pub fn run(fingers: &[(Config, Bus)], args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
+/// linger) or `stop` is set (`alone`: at SCHED_FIFO alone on its CPUs, polling without
+/// yielding); the first finger's error, if any.
+pub fn run(
+    fingers: &[(Config, Bus)],
+    args: &ProcArgs,
+    stop: &AtomicBool,
+    alone: bool,
+) -> Result<(), ProcError> {
     let Some((_, bus)) = fingers.first() else {
         return Ok(());
     };
@@ -53,7 +59,7 @@ pub fn run(fingers: &[(Config, Bus)], args: &ProcArgs, stop: &AtomicBool) -> Res
     let _rt = shared::rt::LeaveOnDrop;
     shared::process::sd::ready("plant-sim");
     let guard = LoopGuard::enter();
-    let finished = run_loop(&mut sims, stop)?;
+    let finished = run_loop(&mut sims, stop, alone)?;
     drop(guard);
     if !finished {
         return Ok(());
@@ -76,13 +82,13 @@ pub fn run(fingers: &[(Config, Bus)], args: &ProcArgs, stop: &AtomicBool) -> Res
 }
 
 /// The loop; true when every finger's simulation ended, false when stopped.
-fn run_loop(sims: &mut [Sim], stop: &AtomicBool) -> Result<bool, ProcError> {
+fn run_loop(sims: &mut [Sim], stop: &AtomicBool, alone: bool) -> Result<bool, ProcError> {
     let Some(first) = sims.first() else {
         return Ok(true);
     };
     let period_ns = (first.cfg.period * 1e9).round() as u64;
     let realtime = first.cfg.mode == Mode::Realtime;
-    let mut waker = Waker::new(first.cfg);
+    let mut waker = Waker::new(first.cfg).alone(alone);
     // The newest command period answered, and when the next one's commands are due.
     let (mut newest, mut due_ns) = (0u64, u64::MAX);
     loop {

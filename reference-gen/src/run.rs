@@ -193,7 +193,12 @@ fn publish_all(
             }
             Mode::Realtime => {
                 let deadline = start_ns + k * period_ns;
-                pace_until(deadline, cfg.wake, cfg.spin_margin_ns);
+                // Sent `ipc.lead` ahead: the controller holds its commands to the deadline.
+                pace_until(
+                    deadline.saturating_sub(cfg.lead_ns),
+                    cfg.wake,
+                    cfg.spin_margin_ns,
+                );
                 // Woken after the next deadline: this period was missed.
                 if monotonic_ns() > deadline + period_ns {
                     misses += 1;

@@ -76,6 +76,11 @@ fn current_policy() -> (String, bool) {
     }
 }
 
+/// Whether the calling thread runs at SCHED_FIFO.
+pub fn is_fifo() -> bool {
+    current_policy().1
+}
+
 /// The CPUs the calling thread may run on (empty if the kernel does not say).
 pub fn allowed_cpus() -> Vec<usize> {
     match sched_getaffinity(Pid::from_raw(0)) {
@@ -137,6 +142,18 @@ impl Drop for LeaveOnDrop {
     }
 }
 
+/// Pin the calling thread (only it, and the threads it starts after) to `cpus`; the warning
+/// if the kernel refuses. [`allowed_cpus`] then tells what was granted.
+pub fn pin_thread(cpus: &[usize]) -> Result<(), String> {
+    let mut set = CpuSet::new();
+    for c in cpus {
+        // A CPU beyond the set's size is left out; the report lists the CPUs granted.
+        let _ = set.set(*c);
+    }
+    sched_setaffinity(Pid::from_raw(0), &set)
+        .map_err(|e| format!("CPUs {cpus:?} not granted ({})", e.desc()))
+}
+
 /// Apply `req` to the calling process (its main thread) and report.
 pub fn apply(process: &str, req: &RtRequest) -> RtOutcome {
     let mut warnings = Vec::new();
@@ -149,13 +166,8 @@ pub fn apply(process: &str, req: &RtRequest) -> RtOutcome {
     }
     if let Some(cpus) = req.cpus.as_ref().filter(|c| !c.is_empty()) {
         asked.push(format!("CPUs {cpus:?}"));
-        let mut set = CpuSet::new();
-        for c in cpus {
-            // A CPU beyond the set's size is left out; the report lists the CPUs granted.
-            let _ = set.set(*c);
-        }
-        if let Err(e) = sched_setaffinity(Pid::from_raw(0), &set) {
-            warnings.push(format!("CPUs {cpus:?} not granted ({})", e.desc()));
+        if let Err(w) = pin_thread(cpus) {
+            warnings.push(w);
         }
     }
     let mut memory_locked = false;

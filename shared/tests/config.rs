@@ -305,6 +305,10 @@ fn wake_ups_and_the_spin_margin() {
         config::Wake::Event,
         "--mode realtime, ipc.wake unset"
     );
+    assert_eq!(
+        c.lead_ns, 0,
+        "--mode realtime, ipc.lead unset: event's lead"
+    );
     let c = parse(&format!("{BASE}[ipc]\nwake = \"event\"\n")).unwrap();
     assert_eq!(c.wake, config::Wake::Event, "set, it is kept in lockstep");
     assert_eq!(c.spin_margin_ns, 300_000, "documented default 0.0003 s");
@@ -317,6 +321,36 @@ fn wake_ups_and_the_spin_margin() {
     assert!(m.contains("ipc.spin_margin"), "{m}");
     let m = message(&format!("{BASE}[ipc]\nwake = \"sometimes\"\n"));
     assert!(m.contains("sometimes"), "{m}");
+}
+
+#[test]
+fn the_lead_is_up_to_a_quarter_period() {
+    // Unset: a twentieth of the period for a polling set, 0 with event wake-up.
+    let c = parse(BASE).unwrap();
+    assert_eq!((c.wake, c.lead_ns), (config::Wake::Spin, 50_000));
+    let c = parse(&format!("{BASE}[ipc]\nwake = \"event\"\n")).unwrap();
+    assert_eq!(c.lead_ns, 0);
+    let c = parse(&format!(
+        "{BASE}[run]\nperiod = 0.002\n[ipc]\nwake = \"hybrid\"\n"
+    ))
+    .unwrap();
+    assert_eq!(c.lead_ns, 100_000);
+    let c = parse(&format!("{BASE}[ipc]\nlead = 0.00005\n")).unwrap();
+    assert_eq!(c.lead_ns, 50_000);
+    let c = parse(&format!(
+        "{BASE}[run]\nperiod = 0.001\n[ipc]\nlead = 0.00025\n"
+    ))
+    .unwrap();
+    assert_eq!(c.lead_ns, 250_000, "a quarter period is allowed");
+    for bad in ["0.0003", "-0.00001", "nan"] {
+        let m = message(&format!(
+            "{BASE}[run]\nperiod = 0.001\n[ipc]\nlead = {bad}\n"
+        ));
+        assert!(
+            m.contains("ipc.lead") && m.contains("quarter"),
+            "{bad}: {m}"
+        );
+    }
 }
 
 #[test]
@@ -397,6 +431,11 @@ fn values_accepted_silently_before_are_refused_with_their_key() {
         ("[realtime]\npriority = 200\n", "realtime.priority"),
         ("[ipc]\npeer_timeout = 1e300\n", "ipc.peer_timeout"),
         ("[run]\nperiod = 1e-9\n", "run.period"),
+        // Two loops are plant-sim's alone.
+        (
+            "[supervise]\ncontrollers = \"two\"\n",
+            "supervise.controllers",
+        ),
     ];
     for (extra, key) in cases {
         let m = message(&format!("{BASE}{extra}"));

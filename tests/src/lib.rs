@@ -156,6 +156,22 @@ pub fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// `hand run --emulated-board` of the configuration `cfg` in `mode` into `out`.
+pub fn emulated_run(mode: &str, prefix: &str, cfg: &str, out: &Path) -> std::process::Output {
+    hand_output(&[
+        "run",
+        "--emulated-board",
+        "--mode",
+        mode,
+        "--prefix",
+        prefix,
+        "--config",
+        cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// Run `hand` with `args` from the workspace root; its output, echoed for a failing test.
 pub fn hand_output(args: &[&str]) -> std::process::Output {
     let o = Command::new(bin("hand"))

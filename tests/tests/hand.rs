@@ -170,12 +170,13 @@ fn realtime_answers(cfg: &str, prefix: &str, out: &std::path::Path, controllers:
     }
 }
 
-/// Both ways of running a hand's controllers and simulations: a controller process per finger
+/// Every way of running a hand's controllers and simulations: a controller process per finger
 /// and plant-sim in one loop (`supervise.controllers = "per-finger"`, `plant_threads =
-/// "one"`), and the default, one controller process for the hand and a plant thread per
-/// finger. In lockstep every finger's trajectory equals the finger alone bit for bit (the
-/// default: the test above); in realtime every finger is answered, by its own controller
-/// process or by the hand's.
+/// "one"`), in two (at SCHED_FIFO with the split layout: the little finger on the
+/// controllers' CPU) or a plant thread per finger, and the default, one controller process
+/// for the hand and plant-sim in two loops (in one at normal priority). In lockstep every
+/// finger's trajectory equals the finger alone bit for bit (the default: the test above); in
+/// realtime every finger is answered, by its own controller process or by the hand's.
 #[test]
 fn a_hand_runs_on_a_controller_per_finger_or_one_for_the_hand() {
     let dir = scratch("hand-layouts");
@@ -185,9 +186,27 @@ fn a_hand_runs_on_a_controller_per_finger_or_one_for_the_hand() {
     let out = dir.join("lockstep");
     let o = sim(&cfg, &prefix, &out, &[]);
     assert!(o.status.success());
+    // Two loops at SCHED_FIFO (event wake-up: nothing polls), and a thread per finger.
+    let two = grasp(&dir, "two", "\n[realtime]\npriority = 10\n");
+    let o = sim(&two, &prefix, &dir.join("two"), &["--wake", "event"]);
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("the second loop (little)"), "{text}");
+    let threads = "\n[supervise]\nplant_threads = \"per-finger\"\n";
+    let threads = grasp(&dir, "plant-threads", threads);
+    let o = sim(&threads, &prefix, &dir.join("threads"), &[]);
+    assert!(o.status.success());
     for finger in FINGERS {
         let alone = dir.join(format!("{finger}-alone"));
         hand_tests::assert_finger_alone_equals_the_hand(&cfg, finger, &out, &alone);
+        let trajectory =
+            |run: &str| std::fs::read(dir.join(run).join(finger).join("trajectory.csv")).unwrap();
+        for run in ["two", "threads"] {
+            assert!(
+                trajectory(run) == trajectory("lockstep"),
+                "{finger}: {run} differs from one loop"
+            );
+        }
     }
     let each: Vec<String> = FINGERS.iter().map(|f| format!("controller[{f}]")).collect();
     realtime_answers(&cfg, &prefix, &dir.join("realtime"), &each);

@@ -51,8 +51,19 @@ fn placed(output: &str, process: &str) -> (String, bool) {
     (format!("{cpus}]"), line.contains("realtime.layout"))
 }
 
-/// The five-finger hand in realtime at SCHED_FIFO (plant-sim in one loop, the default): split
-/// by default, free when asked.
+/// The five-finger grasp at 500 Hz for 0.2 s, its recording copied into `dir`: the text of its
+/// configuration.
+fn short_grasp(dir: &std::path::Path) -> String {
+    let root = hand_tests::root().join("configs");
+    std::fs::copy(root.join("hand-grasp.csv"), dir.join("hand-grasp.csv")).unwrap();
+    std::fs::read_to_string(root.join("hand-grasp.toml"))
+        .unwrap()
+        .replace("period = 0.001", "period = 0.002")
+        .replace("duration = 10.0", "duration = 0.2")
+}
+
+/// The five-finger hand in realtime at SCHED_FIFO (plant-sim in two loops, the default): split
+/// by default (plant-sim's loop then alone on its CPU), free when asked.
 #[test]
 fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
     // The CPUs this test may run on: what the set inherits.
@@ -62,12 +73,7 @@ fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
         return;
     };
     let dir = scratch("layout");
-    let root = hand_tests::root().join("configs");
-    std::fs::copy(root.join("hand-grasp.csv"), dir.join("hand-grasp.csv")).unwrap();
-    let text = std::fs::read_to_string(root.join("hand-grasp.toml"))
-        .unwrap()
-        .replace("period = 0.001", "period = 0.002")
-        .replace("duration = 10.0", "duration = 0.2");
+    let text = short_grasp(&dir);
     for (layout, extra) in [("split", ""), ("free", "layout = \"free\"\n")] {
         let cfg = dir.join(format!("{layout}.toml"));
         std::fs::write(&cfg, format!("{text}\n[realtime]\npriority = 10\n{extra}")).unwrap();
@@ -87,7 +93,50 @@ fn the_split_layout_puts_the_chain_and_the_plant_on_a_cpu_each() {
                 _ => assert_eq!(got, want(&all, false), "{process}"),
             }
         }
+        // Alone on its CPU at SCHED_FIFO, plant-sim's loop polls without yielding it.
+        let alone = text
+            .lines()
+            .any(|l| l.contains("[plant-sim]") && l.contains("polls without yielding"));
+        assert_eq!(alone, layout == "split", "{layout}:\n{text}");
     }
+}
+
+/// plant-sim's second loop (`supervise.plant_threads = "two"`, the default): the little
+/// finger on the controllers' CPU with the split layout; the free layout gives them no CPU
+/// apart, and every finger is in one loop.
+#[test]
+fn the_second_plant_loop_runs_on_the_controllers_cpu() {
+    let cpus = shared::rt::allowed_cpus();
+    let [.., _, chain] = cpus[..] else {
+        println!("one CPU allowed: the split layout leaves the set free; not judged");
+        return;
+    };
+    let dir = scratch("layout-two");
+    let text = short_grasp(&dir);
+    for (layout, extra, want) in [
+        (
+            "split",
+            "",
+            format!("the second loop (little) on CPUs [{chain}], the controllers'"),
+        ),
+        (
+            "free",
+            "layout = \"free\"\n",
+            "one loop for every finger: a second one runs only on the controllers' CPUs".into(),
+        ),
+    ] {
+        let cfg = dir.join(format!("{layout}.toml"));
+        std::fs::write(&cfg, format!("{text}\n[realtime]\npriority = 10\n{extra}")).unwrap();
+        let (ok, out) = realtime_sim(&dir, &format!("two-{layout}"), &cfg);
+        assert!(ok, "{layout}: {out}");
+        let plant: Vec<&str> = out.lines().filter(|l| l.contains("[plant-sim]")).collect();
+        assert!(
+            plant.iter().any(|l| l.contains(&want)),
+            "{layout}: no `{want}`:\n{}",
+            plant.join("\n")
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `[realtime.hand]` is `hand`'s own request alone: applied to `hand` while the set runs,

@@ -12,18 +12,7 @@ const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
 /// `hand run --emulated-board` of `cfg` in `mode` into `out`.
 fn run(cfg: &str, mode: &str, prefix: &str, out: &Path) {
     hand_tests::tolerate_untracked(cfg);
-    let o = hand_output(&[
-        "run",
-        "--emulated-board",
-        "--mode",
-        mode,
-        "--prefix",
-        prefix,
-        "--config",
-        cfg,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = hand_tests::emulated_run(mode, prefix, cfg, out);
     assert!(o.status.success(), "hand run --mode {mode} failed");
 }
 

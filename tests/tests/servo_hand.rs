@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hand_tests::{bin, hand_output, root, scratch};
+use hand_tests::{bin, root, scratch};
 use servo_bridge::emulator::{pulse_of, BoardKind, EmulatedBoard};
 
 /// The realtime run here does not share the two cores with the lockstep one.
@@ -47,19 +47,9 @@ fn one_frame_carries_every_finger_and_lockstep_equals_each_finger_alone() {
     let cfg = hand_config(&dir, 2.0, "[servo]\nmultiple_targets = true\n");
     let out = dir.join("run");
     let prefix = format!("sh-{}", std::process::id());
-    let o = hand_output(&[
-        "run",
-        "--emulated-board",
-        "--mode",
-        "lockstep",
-        "--prefix",
-        &prefix,
-        "--config",
-        &cfg,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
+    assert!(hand_tests::emulated_run("lockstep", &prefix, &cfg, &out)
+        .status
+        .success());
     for finger in ["thumb", "index"] {
         hand_tests::assert_finger_alone_equals_the_hand(&cfg, finger, &out, &dir.join(finger));
     }
@@ -182,5 +172,50 @@ fn a_finger_whose_controller_dies_is_held_and_released_while_the_other_tracks() 
     let log = board.snapshot();
     for ch in 0..=4 {
         assert_eq!(log.last_pulse(ch), Some(0.0), "channel {ch}");
+    }
+}
+
+/// With `ipc.lead` the whole hand, in realtime through the bridge, answers each period's
+/// references before the deadline and holds the commands: none leaves before its period's
+/// deadline (docs/architecture.md §3, "Commands at the deadline"), and the references did
+/// leave ahead (without the lead none does: reference-gen sends at the deadline).
+#[test]
+fn with_a_lead_no_command_leaves_before_its_deadline() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("servo-hand-lead");
+    let cfg = hand_config(
+        &dir,
+        2.0,
+        "[ipc]\nlead = 0.00005\nwake = \"hybrid\"\n[servo]\nmultiple_targets = true\n",
+    );
+    let out = dir.join("run");
+    let prefix = format!("shl-{}", std::process::id());
+    assert!(hand_tests::emulated_run("realtime", &prefix, &cfg, &out)
+        .status
+        .success());
+    let ns = |v: Vec<String>| -> Vec<u64> { v.iter().map(|s| s.parse().unwrap()).collect() };
+    for finger in ["thumb", "index"] {
+        let refs = out.join(finger).join("reference.csv");
+        let cmds = out.join(finger).join("command.csv");
+        let deadline: std::collections::HashMap<u64, u64> = ns(column(&refs, "k"))
+            .into_iter()
+            .zip(ns(column(&refs, "scheduled_ns")))
+            .collect();
+        let sent = ns(column(&refs, "published_ns"));
+        let ahead = sent
+            .iter()
+            .zip(ns(column(&refs, "scheduled_ns")))
+            .filter(|(p, d)| **p < *d)
+            .count();
+        assert!(ahead > 0, "{finger}: no reference left before its deadline");
+        let (ks, published) = (ns(column(&cmds, "k")), ns(column(&cmds, "published_ns")));
+        assert!(ks.len() > 1000, "{finger}: {} commands", ks.len());
+        for (k, p) in ks.iter().zip(&published) {
+            assert!(
+                p >= &deadline[k],
+                "{finger}: command {k} left {} ns before its deadline",
+                deadline[k] - p
+            );
+        }
     }
 }

@@ -48,7 +48,8 @@ pub struct LoopArgs {
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<Grouping>,
     /// plant-sim's threads to compare for a hand of several fingers, comma separated:
-    /// per-finger, one (one loop for every finger; default: the configuration's
+    /// per-finger, one (one loop for every finger), two (two loops, the last third of the
+    /// fingers on the controllers' CPU; default: the configuration's
     /// `supervise.plant_threads`). Every other setting runs with each.
     #[arg(long, value_delimiter = ',')]
     pub plant_threads: Vec<Grouping>,
@@ -58,6 +59,12 @@ pub struct LoopArgs {
     /// the scheduler. Every other setting runs with each.
     #[arg(long, value_delimiter = ',')]
     pub layout: Vec<Layout>,
+    /// Leads to compare, comma separated, in seconds (default: the configuration's
+    /// `ipc.lead`; unset, a twentieth of the period, 0 with `event` wake-up): how long before
+    /// each deadline reference-gen sends the period's references, the controller holding its
+    /// commands until the deadline. Every other setting runs with each.
+    #[arg(long, value_delimiter = ',')]
+    pub lead: Vec<f64>,
     /// Gateways to compare, comma separated: off, zenoh, ros2 (default: off). With zenoh a
     /// `hand gateway` republishes the set on Zenoh during the run (ros2: also on ROS 2), at
     /// normal priority; every other setting runs with each, so the table shows what it costs.
@@ -102,12 +109,14 @@ pub struct Trial {
     pub schedule: String,
     /// per-finger or one (`supervise.controllers`).
     pub controllers: String,
-    /// per-finger or one (`supervise.plant_threads`).
+    /// per-finger, one or two (`supervise.plant_threads`).
     pub plant_threads: String,
     /// split or free (`realtime.layout`).
     pub layout: String,
     /// The gateway beside the set: off, zenoh, ros2.
     pub gateway: String,
+    /// `ipc.lead` (s).
+    pub lead_s: f64,
     /// The gateway's closing line (its counts), when one ran.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gateway_done: Option<String>,
@@ -174,6 +183,10 @@ fn configure(base: &Hand, args: &LoopArgs, rate: f64, set: Setting) -> Result<Ha
     src.supervise.controllers = set.controllers;
     src.supervise.plant_threads = set.plant_threads;
     src.realtime.layout = Some(set.layout);
+    if !args.lead.is_empty() {
+        // Asked for; else the configuration's, unset following the rate (`--find-max-rate`).
+        src.ipc.lead = Some(set.lead);
+    }
     if let Some(Fingers::Many(list)) = src.finger.as_mut() {
         for c in list.iter_mut().filter_map(|f| f.controller.as_mut()) {
             c.schedule = set.schedule;
@@ -206,13 +219,14 @@ fn trial(
         ProcessKind::PlantSim
     };
     println!(
-        "== {rate} Hz for {} s, {} wake-up, {} schedule, controllers {}, {plant} threads {}, layout {}, gateway {}",
+        "== {rate} Hz for {} s, {} wake-up, {} schedule, controllers {}, {plant} threads {}, layout {}, lead {} µs, gateway {}",
         cfg.duration,
         set.wake.name(),
         set.schedule.name(),
         set.controllers.name(),
         set.plant_threads.name(),
         set.layout.name(),
+        cfg.lead_ns as f64 / 1e3,
         set.gateway.name()
     );
     let setting = format!("{}hz-{}", rate.round(), set.name());
@@ -254,6 +268,7 @@ fn trial(
         plant_threads: set.plant_threads.name().to_string(),
         layout: set.layout.name().to_string(),
         gateway: set.gateway.name().to_string(),
+        lead_s: cfg.lead_ns as f64 / 1e9,
         gateway_done,
         plant: plant.to_string(),
         passed: misses == 0 && lost == 0 && missing == 0,

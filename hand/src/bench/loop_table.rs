@@ -6,7 +6,7 @@ use crate::report::Report;
 /// The table of every trial (a row per finger for a hand of several), and the highest clean
 /// rate per wake-up when searched.
 pub(super) fn print_trials(args: &LoopArgs, trials: &[Trial], max_rates: &[MaxRate]) {
-    println!("round  rate [Hz]  wake-up  schedule   controllers  plant threads  layout  gateway  finger  passed  deadline misses  lost  steal [ms]  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
+    println!("round  rate [Hz]  wake-up  schedule   controllers  plant threads  layout  lead [µs]  gateway  finger  passed  deadline misses  lost  steal [ms]  end-to-end p50 / p99 / max [µs]  serial write p50 / max [µs]");
     for t in trials {
         let rows: Vec<&Report> = if t.fingers.is_empty() {
             vec![&t.report]
@@ -51,7 +51,7 @@ fn print_row(args: &LoopArgs, t: &Trial, r: &Report) {
     let misses: u64 = r.streams.iter().map(|s| s.deadline_misses).sum();
     let lost: u64 = r.streams.iter().map(|s| s.lost + s.lost_by_consumer).sum();
     println!(
-        "{:>5}  {:>9}  {:>7}  {:>9}  {:>11}  {:>13}  {:>6}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>10}  {:>31}  {serial}",
+        "{:>5}  {:>9}  {:>7}  {:>9}  {:>11}  {:>13}  {:>6}  {:>9}  {:>7}  {:>6}  {:>6}  {:>15}  {:>4}  {:>10}  {:>31}  {serial}",
         t.round,
         t.rate_hz,
         t.wake,
@@ -59,6 +59,7 @@ fn print_row(args: &LoopArgs, t: &Trial, r: &Report) {
         t.controllers,
         t.plant_threads,
         t.layout,
+        format!("{:.0}", t.lead_s * 1e6),
         t.gateway,
         r.summary.finger,
         t.passed,

@@ -15,14 +15,18 @@ pub(super) struct Setting {
     pub controllers: Grouping,
     pub plant_threads: Grouping,
     pub layout: Layout,
+    /// `ipc.lead` (s), and what it is unset for this wake-up at this rate.
+    pub lead: f64,
+    pub default_lead: f64,
     pub gateway: GatewayMode,
 }
 
 impl Setting {
     /// The trial's name: the wake-up, then `-measured` for that schedule (`predicted` is the
     /// default), `-per-finger` for a controller process per finger, `-plant-threads` for a
-    /// plant-sim thread per finger (the defaults: one controller process, plant-sim in one
-    /// loop), `-free` for the free layout (`split` is the default), then `-gw-<mode>` with a
+    /// plant-sim thread per finger, `-plant-one` for one loop (the defaults: one controller
+    /// process, plant-sim in two loops), `-free` for the free layout (`split` is the default),
+    /// `-lead<µs>us` for a lead other than the wake-up's default, then `-gw-<mode>` with a
     /// gateway.
     pub fn name(&self) -> String {
         let mut n = self.wake.name().to_string();
@@ -32,11 +36,16 @@ impl Setting {
         if self.controllers == Grouping::PerFinger {
             n += "-per-finger";
         }
-        if self.plant_threads == Grouping::PerFinger {
-            n += "-plant-threads";
+        match self.plant_threads {
+            Grouping::PerFinger => n += "-plant-threads",
+            Grouping::One => n += "-plant-one",
+            Grouping::Two => {}
         }
         if self.layout == Layout::Free {
             n += "-free";
+        }
+        if self.lead != self.default_lead {
+            n += &format!("-lead{}us", (self.lead * 1e6).round());
         }
         if self.gateway != GatewayMode::Off {
             n += &format!("-gw-{}", self.gateway.name());
@@ -72,6 +81,13 @@ pub(super) fn resolved(
     map.insert("plant_threads".into(), names(&|s| s.plant_threads.name()));
     map.insert("layout".into(), names(&|s| s.layout.name()));
     map.insert("gateway".into(), names(&|s| s.gateway.name()));
+    let mut leads: Vec<f64> = Vec::new();
+    for s in settings {
+        if !leads.contains(&s.lead) {
+            leads.push(s.lead);
+        }
+    }
+    map.insert("lead_s".into(), serde_json::json!(leads));
     let config = match &args.config {
         Some(p) => p.display().to_string(),
         None => "built-in thumb-sine-preview".into(),
@@ -114,24 +130,35 @@ pub(super) fn settings(base: &Hand, args: &LoopArgs) -> Vec<Setting> {
         first.source.realtime.layout.unwrap_or_default(),
     );
     let gateways = or(&args.gateway, GatewayMode::Off);
+    let lead = first.source.ipc.lead;
     let mut settings = Vec::new();
     for wake in wakes {
         for &schedule in &schedules {
             for (&controllers, &plant_threads) in pairs(&controllers, &plants) {
-                for (&layout, &gateway) in pairs(&layouts, &gateways) {
-                    settings.push(Setting {
-                        wake,
-                        schedule,
-                        controllers,
-                        plant_threads,
-                        layout,
-                        gateway,
-                    });
+                for (&layout, &lead) in pairs(&layouts, &leads(args, lead, wake)) {
+                    for &gateway in &gateways {
+                        settings.push(Setting {
+                            wake,
+                            schedule,
+                            controllers,
+                            plant_threads,
+                            layout,
+                            lead,
+                            default_lead: shared::config::ipc::default_lead(wake, 1.0 / args.rate),
+                            gateway,
+                        });
+                    }
                 }
             }
         }
     }
     settings
+}
+
+/// The leads asked for, else the configuration's (unset: the wake-up's default).
+fn leads(args: &LoopArgs, lead: Option<f64>, wake: Wake) -> Vec<f64> {
+    let default = lead.unwrap_or(shared::config::ipc::default_lead(wake, 1.0 / args.rate));
+    or(&args.lead, default)
 }
 
 /// Every pair of `a` and `b`.

@@ -51,8 +51,8 @@ pub struct MonitorState {
     pub lost_by_monitor: u64,
     pub samples: u64,
     pub last_t: f64,
-    /// z of recent periods, to join with states (period k → z).
-    recent_z: VecDeque<(u64, [f64; MAX_JOINTS])>,
+    /// z and the deadline (0: none) of recent periods, to join with states.
+    recent_z: VecDeque<(u64, [f64; MAX_JOINTS], u64)>,
     /// Stride of decimation (1 = every sample).
     stride: u64,
 }
@@ -87,15 +87,14 @@ impl MonitorState {
         self.reference_misses = r.deadline_misses;
         self.last_t = self.last_t.max(r.t);
         let z = r.preview[0].q;
-        self.recent_z.push_back((r.k, z));
+        self.recent_z.push_back((r.k, z, r.scheduled_ns));
         while self.recent_z.len() > 64 {
             self.recent_z.pop_front();
         }
-        if r.scheduled_ns != 0 && stamp.published_ns >= r.scheduled_ns {
-            push(
-                &mut self.jitter_us,
-                (r.t, (stamp.published_ns - r.scheduled_ns) as f64 / 1e3),
-            );
+        if r.scheduled_ns != 0 {
+            // Negative for a reference sent ahead of its deadline (`ipc.lead`).
+            let signed = stamp.published_ns as f64 - r.scheduled_ns as f64;
+            push(&mut self.jitter_us, (r.t, signed / 1e3));
         }
         if self.keep(r.k) {
             let n = self.joints.min(MAX_JOINTS);
@@ -109,10 +108,18 @@ impl MonitorState {
         self.samples += 1;
         self.joints = s.joints as usize;
         self.state_source = Some(s.source);
-        if s.origin_ns != 0 && stamp.published_ns >= s.origin_ns {
+        // From the deadline of the period answered at the earliest (a reference sent ahead).
+        let due = self
+            .recent_z
+            .iter()
+            .rev()
+            .find(|(k, _, _)| k + 1 == s.k)
+            .map_or(0, |(_, _, d)| *d);
+        let from = s.origin_ns.max(due);
+        if s.origin_ns != 0 && stamp.published_ns >= from {
             push(
                 &mut self.e2e_us,
-                (s.t, (stamp.published_ns - s.origin_ns) as f64 / 1e3),
+                (s.t, (stamp.published_ns - from) as f64 / 1e3),
             );
         }
         if !self.keep(s.k) {
@@ -122,8 +129,8 @@ impl MonitorState {
             .recent_z
             .iter()
             .rev()
-            .find(|(k, _)| *k == s.k)
-            .map(|(_, z)| *z);
+            .find(|(k, _, _)| *k == s.k)
+            .map(|(_, z, _)| *z);
         for j in 0..self.joints.min(MAX_JOINTS) {
             push(&mut self.actual[j], (s.t, s.q[j].to_degrees()));
             if let Some(z) = z {

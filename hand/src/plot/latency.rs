@@ -51,17 +51,34 @@ fn stages(dir: &Path) -> Result<Vec<(&'static str, Vec<f64>)>> {
         .zip(cmd.col("solve_ns")?)
         .map(|(r, s)| if *r > 0.0 { r + s } else { 0.0 })
         .collect();
+    // The stages on the period's path count from its deadline at the earliest (a reference
+    // sent ahead, `ipc.lead`), as the summary's do.
+    let due = deadlines(dir)?;
+    let from_due = |times: &[f64], periods: &[f64]| -> Vec<f64> {
+        times
+            .iter()
+            .zip(periods)
+            .map(|(t, k)| match due.get(&(*k as u64)) {
+                Some(d) if *t > 0.0 => t.max(*d),
+                _ => *t,
+            })
+            .collect()
+    };
+    let c_k = cmd.col("k")?;
+    let answered: Vec<f64> = pick("k")?.iter().map(|k| k - 1.0).collect();
+    let (c_from, step_from) = (from_due(c_recv, c_k), from_due(&step_end, c_k));
+    let s_from = from_due(&s_origin, &answered);
     let mut out = vec![
         ("reference → controller", us(cmd.col("origin_ns")?, c_recv)),
         (
             "controller step",
             cmd.col("solve_ns")?.iter().map(|v| v / 1e3).collect(),
         ),
-        ("controller total", us(c_recv, c_pub)),
-        ("controller, not the step", us(&step_end, c_pub)),
+        ("controller total", us(&c_from, c_pub)),
+        ("controller, not the step", us(&step_from, c_pub)),
         ("command → plant", us(&c_of_s, &s_recv)),
         ("plant", us(&s_recv, &s_pub)),
-        ("end to end", us(&s_origin, &s_pub)),
+        ("end to end", us(&s_from, &s_pub)),
     ];
     if dir.join("servo.csv").exists() {
         let sv = Table::read(&dir.join("servo.csv"))?;
@@ -72,6 +89,22 @@ fn stages(dir: &Path) -> Result<Vec<(&'static str, Vec<f64>)>> {
     }
     out.retain(|(_, v)| v.iter().any(|x| *x > 0.0));
     Ok(out)
+}
+
+/// Each period's deadline (realtime: reference.csv's `scheduled_ns` by `k`; none in lockstep
+/// or without the file).
+fn deadlines(dir: &Path) -> Result<HashMap<u64, f64>> {
+    let path = dir.join("reference.csv");
+    if !path.exists() {
+        return Ok(HashMap::new());
+    }
+    let r = Table::read(&path)?;
+    Ok(r.col("k")?
+        .iter()
+        .zip(r.col("scheduled_ns")?)
+        .filter(|(_, d)| **d > 0.0)
+        .map(|(k, d)| (*k as u64, *d))
+        .collect())
 }
 
 /// The percentile distribution of `values`: (1 / (1 − p), value) at log-spaced p to the
@@ -172,7 +205,7 @@ pub(crate) fn latency_and_jitter(dir: &Path, name: &str, what: &str) -> Result<V
             let p = dir.join("jitter.png");
             let layout = Layout {
                 captions: Some(vec![
-                    "each period's reference published after its deadline".into()
+                    "each period's reference published against its deadline (before it by ipc.lead, when the set leads)".into()
                 ]),
                 split_at: None,
             };

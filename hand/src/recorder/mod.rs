@@ -16,14 +16,9 @@ use shared::ipc::{self, Bus, Inlet, Stream, Svc, RECORD_BUFFER};
 mod rows;
 #[cfg(test)]
 mod tests;
+mod timing;
 mod trust;
 pub use rows::*;
-
-/// Commands whose publish stamps are kept for the command → plant stage (by sequence number,
-/// modulo this).
-const PUBLISHED_RING: usize = 4096;
-/// States kept until their reference comes (a poll's worth is a handful).
-const EARLY_RING: usize = 64;
 
 /// Samples on their way to the writer thread.
 const RING: usize = 8192;
@@ -41,17 +36,8 @@ pub struct Recorder {
     scratch: Vec<Record>,
     ring: Ring,
     writer: Option<std::thread::JoinHandle<Result<Written>>>,
-    /// Publish stamps of recent commands (seq, published_ns) for the command → plant stage.
-    cmd_published: Box<[(u64, u64); PUBLISHED_RING]>,
-    /// Deadlines of recent references (k, scheduled_ns) for the deadline → plant stage.
-    ref_deadlines: Box<[(u64, u64); PUBLISHED_RING]>,
-    /// States whose reference had not been taken yet (the period answered, published_ns):
-    /// a poll may take a period's state and only its next poll the reference.
-    early_states: [(u64, u64); EARLY_RING],
-    /// States whose command had not been taken yet (the command's seq, its receipt at the
-    /// plant): a poll takes the commands, then the states, and a period's command may be
-    /// published between the two.
-    early_receipts: [(u64, u64); EARLY_RING],
+    /// What the stages remember between rows.
+    timing: timing::Timing,
     last_ref: Option<RefRow>,
     last_state: Option<StateRow>,
     last_cmd: Option<CmdRow>,
@@ -172,6 +158,12 @@ impl Recorder {
             .is_none_or(|i| i.refs.publishers() + i.states.publishers() + i.cmds.publishers() > 0)
     }
 
+    /// The set's `ipc.lead` (ns; realtime): its references leave this long before their
+    /// deadlines, and the stages on the period's path count from the deadline.
+    pub fn set_lead(&mut self, lead_ns: u64) {
+        self.timing.lead_ns = lead_ns;
+    }
+
     /// Whether the bridge's frames are recorded.
     pub fn has_servo(&self) -> bool {
         match (&self.inlets, &self.remote) {
@@ -200,10 +192,7 @@ impl Recorder {
             scratch: Vec::with_capacity(RECORD_BUFFER),
             ring: Ring { tx, dropped: 0 },
             writer: Some(writer),
-            cmd_published: Box::new([(u64::MAX, 0); PUBLISHED_RING]),
-            ref_deadlines: Box::new([(u64::MAX, 0); PUBLISHED_RING]),
-            early_states: [(u64::MAX, 0); EARLY_RING],
-            early_receipts: [(u64::MAX, 0); EARLY_RING],
+            timing: timing::Timing::new(),
             last_ref: None,
             last_state: None,
             last_cmd: None,
@@ -263,65 +252,20 @@ impl Recorder {
     }
 
     fn on_ref(&mut self, r: RefRow) {
-        if r.scheduled_ns != 0 {
-            self.stages[stage::JITTER].record(r.scheduled_ns, r.stamp.published_ns);
-            self.ref_deadlines[r.k as usize % PUBLISHED_RING] = (r.k, r.scheduled_ns);
-            let early = &mut self.early_states[r.k as usize % EARLY_RING];
-            if early.0 == r.k {
-                self.stages[stage::DEADLINE_TO_PLANT].record(r.scheduled_ns, early.1);
-                *early = (u64::MAX, 0);
-            }
-        }
+        self.timing.on_ref(&mut self.stages, &r);
         self.last_ref = Some(r);
     }
 
     fn on_cmd(&mut self, row: CmdRow) {
-        let (c, stamp, st) = (&row.c, &row.stamp, &mut self.stages);
-        self.cmd_published[stamp.seq as usize % PUBLISHED_RING] = (stamp.seq, stamp.published_ns);
-        let early = &mut self.early_receipts[stamp.seq as usize % EARLY_RING];
-        if early.0 == stamp.seq {
-            st[stage::COMMAND_TO_PLANT].record(stamp.published_ns, early.1);
-            *early = (u64::MAX, 0);
-        }
-        st[stage::REF_TO_CONTROLLER].record(c.origin_ns, c.received_ns);
-        st[stage::CONTROLLER_STEP].record_ns(c.solve_ns);
-        st[stage::CONTROLLER_TOTAL].record(c.received_ns, stamp.published_ns);
-        // No receipt stamp: nothing to subtract the step from (counted as rejected).
-        let step_end = if c.received_ns == 0 {
-            0
-        } else {
-            c.received_ns.saturating_add(c.solve_ns)
-        };
-        st[stage::CONTROLLER_BESIDES].record(step_end, stamp.published_ns);
-        if c.flags.contains(shared::msg::CommandFlags::STEP_FAILED) {
+        self.timing.on_cmd(&mut self.stages, &row);
+        if row.c.flags.contains(shared::msg::CommandFlags::STEP_FAILED) {
             self.failed_steps += 1;
         }
         self.last_cmd = Some(row);
     }
 
     fn on_state(&mut self, row: StateRow) {
-        let (s, stamp, st) = (&row.s, &row.stamp, &mut self.stages);
-        if s.command_seq != u64::MAX {
-            let (seq, p) = self.cmd_published[s.command_seq as usize % PUBLISHED_RING];
-            if seq == s.command_seq {
-                st[stage::COMMAND_TO_PLANT].record(p, s.command_received_ns);
-            } else {
-                self.early_receipts[s.command_seq as usize % EARLY_RING] =
-                    (s.command_seq, s.command_received_ns);
-            }
-            st[stage::PLANT].record(s.command_received_ns, stamp.published_ns);
-            st[stage::END_TO_END].record(s.origin_ns, stamp.published_ns);
-            // The state of period k answers the command, and the reference, of k - 1.
-            if let Some(answered) = s.k.checked_sub(1) {
-                let (k, deadline) = self.ref_deadlines[answered as usize % PUBLISHED_RING];
-                if k == answered {
-                    st[stage::DEADLINE_TO_PLANT].record(deadline, stamp.published_ns);
-                } else {
-                    self.early_states[answered as usize % EARLY_RING] =
-                        (answered, stamp.published_ns);
-                }
-            }
-        }
+        self.timing.on_state(&mut self.stages, &row);
         self.last_state = Some(row);
     }
 

@@ -116,7 +116,11 @@ fn warn_of_polling(hand: &Hand, cfg: &Config, plant: ProcessKind) {
     if let Some(w) = polling
         .then(|| {
             let n = hand.fingers.len();
-            let each = |g: Grouping| if g == Grouping::One { 1 } else { n };
+            let each = |g: Grouping| match g {
+                Grouping::One => 1,
+                Grouping::Two => n.min(2),
+                Grouping::PerFinger => n,
+            };
             let plants = match plant {
                 ProcessKind::PlantSim => each(cfg.supervise.plant_threads),
                 _ => 1, // the bridge: one loop for the hand
@@ -264,8 +268,11 @@ fn open_recorders(hand: &Hand, out: &Path, servo: bool) -> Result<Vec<Recorder>,
     for f in &hand.fingers {
         let dir = finger_dir(hand, f, out);
         crate::base::run_dir::create(&dir)?;
-        recorders
-            .push(Recorder::open(&bus_of(f), &dir, f.joints(), servo, f.wake).map_err(runtime)?);
+        let mut r = Recorder::open(&bus_of(f), &dir, f.joints(), servo, f.wake).map_err(runtime)?;
+        if f.mode == shared::config::Mode::Realtime {
+            r.set_lead(f.lead_ns);
+        }
+        recorders.push(r);
     }
     Ok(recorders)
 }

@@ -12,7 +12,7 @@ use super::finger::{FingerDef, FingerToml, Preset};
 use super::problems::Problems;
 use super::reference::RefContext;
 use super::run::{initial_state, RunDef};
-use super::{check_name_into, Config, ConfigError, ConfigFile, Perturbation, ServoSettings, Wake};
+use super::{check_name_into, Config, ConfigError, ConfigFile, Perturbation, ServoSettings};
 use crate::reference::recorded::{HandJoints, Tables};
 
 /// Most fingers a hand may have.
@@ -239,6 +239,8 @@ pub fn hand_from_file(
     file.realtime.validate(&mut p);
     file.supervise.validate(&mut p);
     let run = file.run.validate(&mut p);
+    file.ipc
+        .validate_lead(run.as_ref().map(|r| r.period), &mut p);
     let Some(listed) = list_fingers(&file, &mut p) else {
         return p.finish(None);
     };
@@ -352,6 +354,7 @@ fn finger_config(
         initial_rates: Some(rates.clone()),
     };
     let ipc = &file.ipc;
+    let (wake, lead_ns) = ipc.wake_and_lead_ns(run.period);
     let cfg = Config {
         name: name.to_string(),
         finger: l.def.finger.clone(),
@@ -372,8 +375,9 @@ fn finger_config(
         initial_rates: rates,
         prefix: ipc.prefix.clone(),
         mode: ipc.mode,
-        wake: ipc.wake.unwrap_or(Wake::default_for(ipc.mode)),
+        wake,
         spin_margin_ns: (ipc.spin_margin * 1e9).round() as u64,
+        lead_ns,
         peer_timeout: ipc.peer_timeout,
         max_subscribers: ipc.max_subscribers as usize,
         servo,

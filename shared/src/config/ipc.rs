@@ -99,6 +99,13 @@ pub struct IpcToml {
     /// period) how long reference-gen keeps its core in yields after a period's references,
     /// until the period's states are in.
     pub spin_margin: f64,
+    /// Realtime: seconds before each period's deadline that reference-gen sends the period's
+    /// references; the controller answers them then and holds its commands until the deadline,
+    /// so the path from the deadline to the plant is the commands' alone. 0 (send at the
+    /// deadline) to a quarter period; unset, [`default_lead`]. Lockstep has no deadlines and
+    /// ignores it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lead: Option<f64>,
     /// Seconds a process waits for its peers at start, up to 3600.
     pub peer_timeout: f64,
     /// Subscribers each stream admits (the set's own, the recorder, and tools such as
@@ -113,6 +120,7 @@ impl Default for IpcToml {
             mode: Mode::Lockstep,
             wake: None,
             spin_margin: 0.0003,
+            lead: None,
             peer_timeout: 5.0,
             max_subscribers: 8,
         }
@@ -133,5 +141,38 @@ impl IpcToml {
         p.range("ipc.spin_margin", self.spin_margin, 0.0, 1.0, " s");
         p.positive("ipc.peer_timeout", self.peer_timeout, 3600.0, " s");
         p.count() == before
+    }
+
+    /// The wake-up and the lead (ns) in force at `period`: the section's, else their defaults.
+    pub fn wake_and_lead_ns(&self, period: f64) -> (Wake, u64) {
+        let wake = self.wake.unwrap_or(Wake::default_for(self.mode));
+        let lead = self.lead.unwrap_or(default_lead(wake, period));
+        (wake, (lead * 1e9).round() as u64)
+    }
+
+    /// Check `ipc.lead` against the control period (`run.period`, when it is valid): a lead
+    /// past a quarter period would eat into the half period the controller and reference-gen
+    /// compute the next period's gains and references in.
+    pub fn validate_lead(&self, period: Option<f64>, p: &mut Problems) {
+        let Some(lead) = self.lead else {
+            return;
+        };
+        let hi = period.map_or(1.0, |t| t / 4.0);
+        if !(lead.is_finite() && (0.0..=hi).contains(&lead)) {
+            p.add(
+                "ipc.lead",
+                format!("must be 0 to a quarter of run.period ({hi} s), got {lead}"),
+            );
+        }
+    }
+}
+
+/// `ipc.lead` unset: a twentieth of the period (50 µs at 1 kHz) for a set that polls (`spin`
+/// or `hybrid`), whose controller then holds its commands to the deadline in a short poll; 0
+/// with `event`, whose processes spend no core waiting.
+pub fn default_lead(wake: Wake, period: f64) -> f64 {
+    match wake {
+        Wake::Event => 0.0,
+        Wake::Spin | Wake::Hybrid => period / 20.0,
     }
 }

@@ -151,6 +151,9 @@ pub struct Config {
     pub wake: Wake,
     /// Hybrid wake-up margin (ns).
     pub spin_margin_ns: u64,
+    /// Realtime: how long before a period's deadline its references are sent (ns; `ipc.lead`,
+    /// or [`ipc::default_lead`] for the wake-up in force).
+    pub lead_ns: u64,
     pub peer_timeout: f64,
     /// Subscribers each stream admits.
     pub max_subscribers: usize,
@@ -201,6 +204,10 @@ impl Config {
         if let Some(w) = o.wake {
             self.wake = w;
             self.source.ipc.wake = Some(w);
+        }
+        if self.source.ipc.lead.is_none() {
+            let lead = ipc::default_lead(self.wake, self.period);
+            self.lead_ns = (lead * 1e9).round() as u64;
         }
         if let Some(v) = o.variant {
             self.variant = v;

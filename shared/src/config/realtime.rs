@@ -135,6 +135,13 @@ impl RealtimeToml {
     /// the CPUs this process may use, which it inherited from `hand`). `hand`'s is its own
     /// section alone: the defaults are the set's processes'.
     pub fn request(&self, process: ProcessKind) -> RtRequest {
+        self.request_from(process, None)
+    }
+
+    /// As [`Self::request`], the layout picking from `pool` (the CPUs the set may use, read
+    /// before this process was pinned) when `realtime.cpus` names none; None: the CPUs the
+    /// calling thread may use now.
+    pub fn request_from(&self, process: ProcessKind, pool: Option<&[usize]>) -> RtRequest {
         let own = self.own(process);
         if process == ProcessKind::Hand {
             return own.cloned().unwrap_or_default();
@@ -142,9 +149,10 @@ impl RealtimeToml {
         let mut req = self.base().merged(own);
         let own_cpus = own.is_some_and(|o| o.cpus.is_some());
         if !own_cpus && req.priority.is_some_and(|p| p > 0) {
-            let pool = match &self.cpus {
-                Some(c) => c.clone(),
-                None => crate::rt::allowed_cpus(),
+            let pool = match (&self.cpus, pool) {
+                (Some(c), _) => c.clone(),
+                (None, Some(p)) => p.to_vec(),
+                (None, None) => crate::rt::allowed_cpus(),
             };
             if let Some(cpus) = self.layout.unwrap_or_default().cpus_of(process, &pool) {
                 req.cpus = Some(cpus);

@@ -41,6 +41,12 @@ pub enum Grouping {
     /// simulation).
     #[default]
     One,
+    /// plant-sim only (`supervise.plant_threads`, its default): two loops, the last third of
+    /// the fingers (at least one: the little finger of five) on a thread of their own pinned
+    /// to the controllers' CPUs, when the set's real-time request gives them CPUs apart from
+    /// plant-sim's (the `split` layout at SCHED_FIFO); idle once the period's commands are
+    /// out, that CPU steps the last fingers beside the first ones. Otherwise one loop.
+    Two,
 }
 
 impl Grouping {
@@ -48,6 +54,7 @@ impl Grouping {
         match self {
             Grouping::PerFinger => "per-finger",
             Grouping::One => "one",
+            Grouping::Two => "two",
         }
     }
 }
@@ -58,8 +65,9 @@ impl std::str::FromStr for Grouping {
         match s {
             "per-finger" => Ok(Grouping::PerFinger),
             "one" => Ok(Grouping::One),
+            "two" => Ok(Grouping::Two),
             _ => Err(format!(
-                "unknown grouping `{s}`; expected per-finger or one"
+                "unknown grouping `{s}`; expected per-finger, one or two (two: plant-sim only)"
             )),
         }
     }
@@ -76,8 +84,11 @@ pub struct SuperviseToml {
     /// end-to-end latency of a five-finger hand at 1 kHz, docs/benchmarks.md), or one per
     /// finger (a hand of one finger has one either way).
     pub controllers: Grouping,
-    /// `one` (default) or `per-finger`: plant-sim simulates every finger in one loop (with the
-    /// split layout the lower latency, docs/benchmarks.md), or each on a thread of its own.
+    /// `two` (default), `one` or `per-finger`: plant-sim simulates the last third of the
+    /// fingers in a second loop on the controllers' CPU where the set's real-time request
+    /// gives them one apart from plant-sim's (the split layout at SCHED_FIFO: the lowest
+    /// latency, docs/benchmarks.md) and every finger in one loop otherwise, every finger in
+    /// one loop, or each on a thread of its own.
     pub plant_threads: Grouping,
 }
 
@@ -87,13 +98,19 @@ impl Default for SuperviseToml {
             restart: Restart::Never,
             max_restarts_per_minute: 3,
             controllers: Grouping::One,
-            plant_threads: Grouping::One,
+            plant_threads: Grouping::Two,
         }
     }
 }
 
 impl SuperviseToml {
     pub fn validate(&self, p: &mut Problems) {
+        if self.controllers == Grouping::Two {
+            p.add(
+                "supervise.controllers",
+                "`two` is for plant_threads only; use `one` or `per-finger`",
+            );
+        }
         if !(1..=60).contains(&self.max_restarts_per_minute) {
             p.add(
                 "supervise.max_restarts_per_minute",

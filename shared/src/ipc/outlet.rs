@@ -151,6 +151,30 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
         }
     }
 
+    /// Write the next publish's sample now as [`Outlet::publish`] would (defaulted, then
+    /// `fill`), but keep it until [`Outlet::send_staged`]: a payload ready before its deadline,
+    /// sent at it.
+    pub fn write_staged(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), IpcError> {
+        let mut sample = self.loan()?;
+        // SAFETY: as in `publish`: placement_default initialises every field first.
+        let mut sample = unsafe {
+            T::placement_default(sample.payload_mut().as_mut_ptr());
+            sample.assume_init()
+        };
+        fill(sample.payload_mut());
+        self.staged = Some(sample);
+        Ok(())
+    }
+
+    /// Send the sample [`Outlet::write_staged`] (or [`Outlet::stage`]) wrote, if one waits:
+    /// its sequence number, or None when none did.
+    pub fn send_staged(&mut self) -> Result<Option<u64>, IpcError> {
+        match self.staged.take() {
+            Some(sample) => self.send(sample).map(Some),
+            None => Ok(None),
+        }
+    }
+
     /// A sample loaned for writing, its payload uninitialised: the one loaned ahead, or a new
     /// loan (a sample staged and not sent is released first: one is lent at a time).
     fn loan(&mut self) -> Result<Loaned<T>, IpcError> {

@@ -19,12 +19,19 @@ pub const WAIT_SLICE: Duration = Duration::from_millis(10);
 /// the first periods of a run were lost. The first sample costs at most this much more.
 pub const IDLE_POLL: Duration = Duration::from_micros(50);
 
-/// One poll of a spinning wait: let another runnable process have the core first, since a
-/// machine with fewer cores than spinning processes would otherwise stall the chain.
+/// A loop alone on its CPUs ([`Waker::alone`]) still yields once in this many polls: its
+/// process's other threads at its priority (systemd's watchdog) get the CPU within about
+/// 0.1 ms while a peer is gone.
+pub const ALONE_YIELD_EVERY: u32 = 1024;
+
+/// Whether poll number `poll` of a spinning wait yields the CPU: every poll lets another
+/// runnable process have the core first, since a machine with fewer cores than spinning
+/// processes would otherwise stall the chain; a loop alone on its CPUs at SCHED_FIFO has no
+/// one to let but its own threads, and a yield costs a system call (1.7 µs on this VM one
+/// night) between two looks at the stream: one in [`ALONE_YIELD_EVERY`].
 #[inline]
-fn pause() {
-    std::hint::spin_loop();
-    std::thread::yield_now();
+fn yields_at(poll: u32, alone: bool) -> bool {
+    !alone || poll.is_multiple_of(ALONE_YIELD_EVERY)
 }
 
 /// The wait of one loop for its next sample.
@@ -38,6 +45,10 @@ pub struct Waker {
     polling: bool,
     /// Realtime: with nothing expected, poll in [`IDLE_POLL`] sleeps (lockstep polls at once).
     idle_sleeps: bool,
+    /// Alone at SCHED_FIFO on its CPUs: polls seldom yield ([`yields_at`]).
+    alone: bool,
+    /// Polls so far (for [`yields_at`]).
+    polls: u32,
 }
 
 impl Waker {
@@ -48,6 +59,26 @@ impl Waker {
             due_ns: 0,
             polling: false,
             idle_sleeps: cfg.mode == crate::config::Mode::Realtime,
+            alone: false,
+            polls: 0,
+        }
+    }
+
+    /// When `alone`, this loop is the only one at SCHED_FIFO on its CPUs (the plant side with
+    /// the split layout): its polls look again at once instead of yielding, which would hand
+    /// the CPU to nobody, but once in [`ALONE_YIELD_EVERY`] (its process's own threads).
+    pub fn alone(mut self, alone: bool) -> Self {
+        self.alone = alone;
+        self
+    }
+
+    /// One poll of a spinning wait ([`yields_at`]).
+    #[inline]
+    fn pause(&mut self) {
+        std::hint::spin_loop();
+        self.polls = self.polls.wrapping_add(1);
+        if yields_at(self.polls, self.alone) {
+            std::thread::yield_now();
         }
     }
 
@@ -81,7 +112,7 @@ impl Waker {
             Wake::Spin => {
                 // Spin once a sample is expected; before the first one, poll in sleeps.
                 if self.due_ns != 0 || !self.idle_sleeps {
-                    pause();
+                    self.pause();
                 } else {
                     std::thread::sleep(IDLE_POLL);
                 }
@@ -102,7 +133,7 @@ impl Waker {
                     return Ok(());
                 }
                 if self.polling || !self.idle_sleeps {
-                    pause();
+                    self.pause();
                 } else {
                     std::thread::sleep(IDLE_POLL);
                 }
@@ -152,6 +183,8 @@ mod tests {
             due_ns: 0,
             polling: false,
             idle_sleeps: true,
+            alone: false,
+            polls: 0,
         }
     }
 
@@ -170,6 +203,16 @@ mod tests {
         let mut ev = waker(Wake::Event, 300_000);
         ev.expect(10_000_000);
         assert_eq!(ev.sleeps_until(), None, "event blocks on the event");
+    }
+
+    #[test]
+    fn a_loop_alone_yields_once_in_a_while_the_others_every_poll() {
+        let every = (1..=4096).filter(|p| yields_at(*p, false)).count();
+        assert_eq!(every, 4096);
+        let alone: Vec<u32> = (1..=4096).filter(|p| yields_at(*p, true)).collect();
+        assert_eq!(alone, [1024, 2048, 3072, 4096]);
+        // Across the counter's wrap too.
+        assert!(yields_at(0, true) && !yields_at(u32::MAX, true));
     }
 
     #[test]
