@@ -33,7 +33,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
         );
     }
     if let [(cfg, bus)] = fingers.as_slice() {
-        return run_finger(cfg, bus, (args, alone), stop);
+        return run_finger(cfg, bus, args, alone, stop);
     }
     match fingers.first().map(|(c, _)| c.supervise.plant_threads) {
         Some(Grouping::One) => return crate::one_loop::run(&fingers, args, stop, alone),
@@ -42,7 +42,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
                 tracing::info!("one loop for every finger: a second one runs only on the controllers' CPUs, and the set's real-time request gives them none apart from plant-sim's (realtime.layout = \"split\" at SCHED_FIFO does)");
                 return crate::one_loop::run(&fingers, args, stop, alone);
             };
-            return two_loops(&fingers, &cpus, (args, alone), stop);
+            return two_loops(&fingers, &cpus, args, alone, stop);
         }
         _ => {}
     }
@@ -52,7 +52,7 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
             .map(|(cfg, bus)| {
                 std::thread::Builder::new()
                     .name(format!("plant-{}", cfg.finger_name))
-                    .spawn_scoped(scope, move || run_finger(cfg, bus, (args, false), stop))
+                    .spawn_scoped(scope, move || run_finger(cfg, bus, args, false, stop))
             })
             .collect();
         handles
@@ -77,7 +77,8 @@ pub fn run(args: &ProcArgs, stop: &AtomicBool) -> Result<(), ProcError> {
 fn two_loops(
     fingers: &[(Config, Bus)],
     cpus: &[usize],
-    (args, alone): (&ProcArgs, bool),
+    args: &ProcArgs,
+    alone: bool,
     stop: &AtomicBool,
 ) -> Result<(), ProcError> {
     let (first, second) = fingers.split_at(fingers.len() - (fingers.len() / 3).max(1));
@@ -174,7 +175,8 @@ pub(crate) fn announce(cfg: &Config, bus: &Bus, cleaned: u64) {
 fn run_finger(
     cfg: &Config,
     bus: &Bus,
-    (args, alone): (&ProcArgs, bool),
+    args: &ProcArgs,
+    alone: bool,
     stop: &AtomicBool,
 ) -> Result<(), ProcError> {
     let (node, cleaned) = ipc::node(bus, ProcessKind::PlantSim)?;
