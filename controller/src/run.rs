@@ -208,7 +208,9 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
             if period.open && monotonic_ns() >= period.scheduled_ns {
                 release(fingers, period.scheduled_ns)?;
             }
-            if answered(fingers, &period, period_ns) {
+            // All answered: closed now; half a period gone (a stall), after the sweep, so no
+            // finger's gains computed ahead delay the others' answers (`Ports::reference`).
+            if all_answered(fingers, &period) {
                 close(fingers, &mut period, &mut waker, period_ns)?;
             }
         }
@@ -251,9 +253,15 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
 /// Whether the open period is answered: every finger still running answered it, or (realtime)
 /// half of it is gone (a finger whose reference was lost does not hold the others' gains).
 fn answered(fingers: &[Finger], period: &Period, period_ns: u64) -> bool {
-    period.open
-        && (fingers.iter().all(|f| f.done || f.answered == period.k)
-            || (period.scheduled_ns != 0 && monotonic_ns() >= period.scheduled_ns + period_ns / 2))
+    all_answered(fingers, period)
+        || (period.open
+            && period.scheduled_ns != 0
+            && monotonic_ns() >= period.scheduled_ns + period_ns / 2)
+}
+
+/// Whether every finger still running answered the open period.
+fn all_answered(fingers: &[Finger], period: &Period) -> bool {
+    period.open && fingers.iter().all(|f| f.done || f.answered == period.k)
 }
 
 /// The period is answered: the next reference is due one period after this one's deadline
