@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod failure;
+pub mod irqs;
 pub mod own_realtime;
 pub mod ready;
 pub mod run_dir;

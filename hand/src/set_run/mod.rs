@@ -108,6 +108,15 @@ fn members(
     specs
 }
 
+/// What a set's start says of its real-time setting: polling on too few CPUs, device
+/// interrupts on its CPUs (docs/process-set.md).
+fn say_at_start(hand: &Hand, cfg: &Config, plant: ProcessKind) {
+    warn_of_polling(hand, cfg, plant);
+    if let Some(note) = crate::base::irqs::report(&cfg.source.realtime, plant) {
+        eprintln!("hand: note: {note}");
+    }
+}
+
 /// Warn of controllers and plants that would poll without sleeping (spin in realtime, spin
 /// or hybrid in lockstep) at SCHED_FIFO on too few CPUs (docs/process-set.md).
 fn warn_of_polling(hand: &Hand, cfg: &Config, plant: ProcessKind) {
@@ -156,7 +165,7 @@ pub fn processes_with(
         .collect();
     let servo = plant == ProcessKind::ServoBridge; // then its frames are recorded too
     shared::ipc::set_node_timeout(Duration::from_secs_f64(cfg.peer_timeout));
-    warn_of_polling(hand, cfg, plant);
+    say_at_start(hand, cfg, plant);
     let mut recorders = open_recorders(hand, out, servo)?;
     // The recorders' writers keep the scheduling hand started with; this thread polls them.
     let own_realtime = crate::base::own_realtime::apply(&cfg.source.realtime);
