@@ -1,8 +1,7 @@
 //! Device interrupts served on the CPUs a set runs on at SCHED_FIFO (`/proc/interrupts`). An
-//! interrupt preempts whatever runs on its CPU, a SCHED_FIFO loop included (on a virtual machine
-//! a disk interrupt and its completion cost tens of µs); `hand` names them once when a set
-//! starts so that they can be steered to other CPUs where the kernel allows it
-//! (docs/deployment.md, "Interrupts").
+//! interrupt preempts whatever runs on its CPU, a SCHED_FIFO loop included, for as long as its
+//! handler runs; `hand` names them once when a set starts so that they can be steered to other
+//! CPUs where the kernel allows it (docs/deployment.md, "Interrupts").
 
 use shared::config::RealtimeToml;
 use shared::process::ProcessKind;
