@@ -199,15 +199,13 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
             // Behind commands still held: in finger order at the deadline, not ahead of them.
             let behind = fingers.iter().any(|g| g.held);
             let f = &mut fingers[i];
-            let Some((k, scheduled_ns)) = answer(f, sample, (&mut waker, behind), period_ns, stop)?
+            let Some((k, scheduled_ns)) = answer(f, sample, &mut waker, behind, period_ns, stop)?
             else {
                 return Ok(false);
             };
             period.note(k, scheduled_ns);
             // Past the deadline: what is held leaves now, before the next finger's step.
-            if period.open && monotonic_ns() >= period.scheduled_ns {
-                release(fingers, period.scheduled_ns)?;
-            }
+            release_if_due(fingers, &period)?;
             // All answered: closed now; half a period gone (a stall), after the sweep, so no
             // finger's gains computed ahead delay the others' answers (`Ports::reference`).
             if all_answered(fingers, &period) {
@@ -226,9 +224,7 @@ fn run_loop(fingers: &mut [Finger], stop: &AtomicBool) -> Result<bool, ProcError
         if !came {
             // A finger still to answer does not hold back the others' commands past the
             // deadline.
-            if period.open && monotonic_ns() >= period.scheduled_ns {
-                release(fingers, period.scheduled_ns)?;
-            }
+            release_if_due(fingers, &period)?;
             // Wait on a finger whose reference is still to come this period.
             let Some(next) = fingers
                 .iter()
@@ -312,6 +308,14 @@ fn release(fingers: &mut [Finger], deadline_ns: u64) -> Result<(), ProcError> {
     Ok(())
 }
 
+/// Send what is held for the open period once its deadline has passed.
+fn release_if_due(fingers: &mut [Finger], period: &Period) -> Result<(), ProcError> {
+    if period.open && monotonic_ns() >= period.scheduled_ns {
+        release(fingers, period.scheduled_ns)?;
+    }
+    Ok(())
+}
+
 /// Finger `f`'s answer to `sample`: one step at its newest state (in lockstep, the state of
 /// the same period, waited for), published, and what the next period is planned from kept for
 /// the period's close (`predicted`); held for the deadline when answered before it or
@@ -319,7 +323,8 @@ fn release(fingers: &mut [Finger], deadline_ns: u64) -> Result<(), ProcError> {
 fn answer(
     f: &mut Finger,
     sample: Received<ReferenceSample>,
-    (waker, behind): (&mut Waker, bool),
+    waker: &mut Waker,
+    behind: bool,
     period_ns: u64,
     stop: &AtomicBool,
 ) -> Result<Option<(u64, u64)>, ProcError> {

@@ -88,6 +88,12 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
     /// Loan a sample, default it in place, let `fill` write the payload in place, stamp it and
     /// send it, then wake the listeners. Returns the sequence number used.
     pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, IpcError> {
+        let sample = self.filled(fill)?;
+        self.send(sample)
+    }
+
+    /// A loaned sample, defaulted in place, then written by `fill`.
+    fn filled(&mut self, fill: impl FnOnce(&mut T)) -> Result<SampleMut<Svc, T, Stamp>, IpcError> {
         let mut sample = self.loan()?;
         // SAFETY: placement_default initialises every field of the payload in place (the types
         // are plain old data); only then is the sample marked initialised.
@@ -96,7 +102,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
             sample.assume_init()
         };
         fill(sample.payload_mut());
-        self.send(sample)
+        Ok(sample)
     }
 
     /// Publish a copy of `value` (written once into the loaned sample: no default first),
@@ -155,14 +161,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + 'static> Outlet<T> {
     /// `fill`), but keep it until [`Outlet::send_staged`]: a payload ready before its deadline,
     /// sent at it.
     pub fn write_staged(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), IpcError> {
-        let mut sample = self.loan()?;
-        // SAFETY: as in `publish`: placement_default initialises every field first.
-        let mut sample = unsafe {
-            T::placement_default(sample.payload_mut().as_mut_ptr());
-            sample.assume_init()
-        };
-        fill(sample.payload_mut());
-        self.staged = Some(sample);
+        self.staged = Some(self.filled(fill)?);
         Ok(())
     }
 
